@@ -1,0 +1,1 @@
+"""Session-wide datasets shared by the test suite (built once per session)."""
