@@ -1,0 +1,146 @@
+"""Load any Hugging Face VLM (hub id or local folder) with its processor.
+
+QLoRA on CPU: a 4-bit model must go through `prepare_for_training` and must not run any forward pass in eval
+mode (no generate, no evaluation) before its first training step. bitsandbytes' CPU path turns a 4-bit layer
+that first sees an eval-mode forward into an inference-only layer, whose LoRA adapters then get zero gradients.
+On GPU this does not happen, but calling `prepare_for_training` first is right everywhere.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import torch
+from transformers import AutoConfig, AutoModelForImageTextToText, AutoProcessor, BitsAndBytesConfig
+from transformers.utils import is_torchvision_available
+
+from models.errors import ModelNotAvailableError
+from models.processors import IMAGE_ONLY_PROCESSORS, register_processors
+
+DEFAULT_MODEL = "google/gemma-3-4b-it"
+# TRL's own Gemma 3 examples train with eager attention: sdpa mishandles Gemma 3's sliding-window masks.
+EAGER_BY_DEFAULT = frozenset({"gemma3"})
+DTYPES = {"auto": "auto", "bfloat16": torch.bfloat16, "float16": torch.float16, "float32": torch.float32}
+
+
+def _offline() -> bool:
+    return os.environ.get("HF_HUB_OFFLINE", "").strip().lower() in ("1", "true", "yes", "on")
+
+
+def _not_available(name_or_path: str, error: Exception) -> ModelNotAvailableError:
+    if Path(name_or_path).exists():
+        return ModelNotAvailableError(f"{name_or_path} is not a loadable model folder (no readable config.json)")
+    text = str(error).lower()
+    if "gated" in text or "401" in text or "403" in text:
+        return ModelNotAvailableError(
+            f"model {name_or_path!r} needs a Hugging Face login: run `hf auth login`, or pass a local path"
+        )
+    if _offline():
+        return ModelNotAvailableError(
+            f"model {name_or_path!r} is not in the local cache and HF_HUB_OFFLINE is set: "
+            "pass a local path to a saved model, or unset HF_HUB_OFFLINE to download it"
+        )
+    return ModelNotAvailableError(
+        f"model {name_or_path!r} could not be fetched (no network, unknown id or no access): pass a local path "
+        "to a saved model, or connect and log in with `hf auth login`"
+    )
+
+
+def _resolve_dtype(dtype):
+    if isinstance(dtype, torch.dtype):
+        return dtype
+    if dtype not in DTYPES:
+        raise ValueError(f"unknown dtype {dtype!r}; choose one of {', '.join(DTYPES)}")
+    return DTYPES[dtype]
+
+
+def _compute_dtype(dtype) -> torch.dtype:
+    if isinstance(dtype, torch.dtype):
+        return dtype
+    if torch.cuda.is_available() and torch.cuda.is_bf16_supported():
+        return torch.bfloat16
+    return torch.float32
+
+
+def load_config(name_or_path: str, *, revision: str | None = None, trust_remote_code: bool = False):
+    """The model config, or ModelNotAvailableError with a one-line way out."""
+    try:
+        return AutoConfig.from_pretrained(name_or_path, revision=revision, trust_remote_code=trust_remote_code)
+    except (OSError, ValueError) as error:
+        raise _not_available(name_or_path, error) from None
+
+
+def load_processor(name_or_path: str, *, model_type: str | None = None, revision: str | None = None,
+                   trust_remote_code: bool = False):
+    """AutoProcessor, or the image-only subclass where the stock one would need torchvision."""
+    register_processors()
+    if model_type is None:
+        model_type = load_config(name_or_path, revision=revision, trust_remote_code=trust_remote_code).model_type
+    try:
+        if model_type in IMAGE_ONLY_PROCESSORS and not is_torchvision_available():
+            return IMAGE_ONLY_PROCESSORS[model_type].from_pretrained(name_or_path, revision=revision)
+        return AutoProcessor.from_pretrained(name_or_path, revision=revision, trust_remote_code=trust_remote_code)
+    except OSError as error:
+        raise _not_available(name_or_path, error) from None
+
+
+def load_model_and_processor(
+    name_or_path: str = DEFAULT_MODEL,
+    *,
+    dtype="auto",
+    attn_implementation: str | None = None,
+    trust_remote_code: bool = False,
+    load_in_4bit: bool = False,
+    device_map=None,
+    revision: str | None = None,
+):
+    """(model, processor) through AutoModelForImageTextToText and AutoProcessor.
+
+    dtype: "auto" (the checkpoint's), "bfloat16", "float16", "float32" or a torch.dtype.
+    attn_implementation: None picks "eager" for Gemma 3 and the transformers default otherwise.
+    load_in_4bit: QLoRA weights (nf4, double quantisation, compute in `dtype`, or bf16 on GPUs that have it,
+    else float32); see the module docstring before training such a model on CPU.
+    Raises ModelNotAvailableError (one line) when the model is neither local nor downloadable.
+    """
+    config = load_config(name_or_path, revision=revision, trust_remote_code=trust_remote_code)
+    if attn_implementation is None and config.model_type in EAGER_BY_DEFAULT:
+        attn_implementation = "eager"
+    kwargs = {"dtype": _resolve_dtype(dtype), "revision": revision, "trust_remote_code": trust_remote_code}
+    if attn_implementation is not None:
+        kwargs["attn_implementation"] = attn_implementation
+    if device_map is not None:
+        kwargs["device_map"] = device_map
+    if load_in_4bit:
+        compute = _compute_dtype(kwargs["dtype"])
+        kwargs["dtype"] = compute
+        kwargs["quantization_config"] = BitsAndBytesConfig(
+            load_in_4bit=True,
+            bnb_4bit_quant_type="nf4",
+            bnb_4bit_use_double_quant=True,
+            bnb_4bit_compute_dtype=compute,
+        )
+    try:
+        model = AutoModelForImageTextToText.from_pretrained(name_or_path, **kwargs)
+    except OSError as error:
+        raise _not_available(name_or_path, error) from None
+    processor = load_processor(
+        name_or_path, model_type=config.model_type, revision=revision, trust_remote_code=trust_remote_code
+    )
+    return model, processor
+
+
+def prepare_for_training(model, *, gradient_checkpointing: bool = False):
+    """Put a (possibly 4-bit) model in training mode before anything runs it; returns the model.
+
+    For 4-bit models this is peft's `prepare_model_for_kbit_training` (layer norms in float32, input
+    gradients on). Call it before wrapping with LoRA and before any forward pass (see the module docstring).
+    """
+    if getattr(model, "is_loaded_in_4bit", False) or getattr(model, "is_loaded_in_8bit", False):
+        from peft import prepare_model_for_kbit_training
+
+        model = prepare_model_for_kbit_training(model, use_gradient_checkpointing=gradient_checkpointing)
+    elif gradient_checkpointing:
+        model.gradient_checkpointing_enable()
+    model.train()
+    return model

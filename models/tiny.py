@@ -1,0 +1,358 @@
+"""Randomly initialised VLMs of real families, small enough for CPU tests and the demo.
+
+Each folder holds a model, a tokenizer trained on the project's own strings, the family's chat template (as TRL
+ships it), and the family's PIL image processor set to 112 px images worth 16 image tokens each.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from transformers import (
+    AutoModelForImageTextToText,
+    Gemma3Config,
+    Gemma3Processor,
+    GenerationConfig,
+    Qwen2_5_VLConfig,
+    Qwen3VLConfig,
+    SmolVLMConfig,
+)
+from transformers.models.gemma3.image_processing_pil_gemma3 import Gemma3ImageProcessorPil
+from transformers.models.qwen2_vl.image_processing_pil_qwen2_vl import Qwen2VLImageProcessorPil
+from transformers.models.smolvlm.image_processing_pil_smolvlm import SmolVLMImageProcessorPil
+
+from models.corpus import build_corpus
+from models.processors import (
+    Qwen2_5_VLImageOnlyProcessor,
+    Qwen3VLImageOnlyProcessor,
+    SmolVLMImageOnlyProcessor,
+)
+from models.tokenizer import train_tokenizer, wrap_tokenizer
+
+FAMILIES = ("gemma3", "qwen2_5_vl", "qwen3_vl", "smolvlm")
+SIZES = ("test", "demo")
+IMAGE_SIZE = 112
+IMAGE_TOKENS = 16
+COMPLETE_MARKER = "tiny_model_complete"
+TEMPLATE_FILES = {"gemma3": "gemma3", "qwen2_5_vl": "qwen2_5_vl", "qwen3_vl": "qwen3_vl", "smolvlm": "smolvlm"}
+
+
+@dataclass(frozen=True)
+class TextSize:
+    hidden: int
+    layers: int
+    heads: int
+    kv_heads: int
+    intermediate: int
+
+
+@dataclass(frozen=True)
+class VisionSize:
+    hidden: int
+    layers: int
+    heads: int
+    intermediate: int
+
+
+TEXT_SIZES = {
+    "test": TextSize(hidden=128, layers=2, heads=4, kv_heads=2, intermediate=384),
+    "demo": TextSize(hidden=192, layers=4, heads=4, kv_heads=2, intermediate=768),
+}
+VISION_SIZES = {
+    "test": VisionSize(hidden=32, layers=1, heads=2, intermediate=64),
+    "demo": VisionSize(hidden=64, layers=2, heads=2, intermediate=128),
+}
+
+
+def chat_template(family: str) -> str:
+    import trl
+
+    path = Path(trl.__file__).parent / "chat_templates" / f"{TEMPLATE_FILES[family]}.jinja"
+    return path.read_text()
+
+
+def _qwen_tokens() -> tuple[list[str], dict[str, str]]:
+    specials = [
+        "<|endoftext|>",
+        "<|im_start|>",
+        "<|im_end|>",
+        "<|vision_start|>",
+        "<|vision_end|>",
+        "<|image_pad|>",
+        "<|video_pad|>",
+    ]
+    named = {
+        "pad_token": "<|endoftext|>",
+        "eos_token": "<|im_end|>",
+        "image_token": "<|image_pad|>",
+        "video_token": "<|video_pad|>",
+        "vision_start_token": "<|vision_start|>",
+        "vision_end_token": "<|vision_end|>",
+    }
+    return specials, named
+
+
+def _tokens(family: str) -> tuple[list[str], dict[str, str]]:
+    """Special tokens (in id order) and the tokenizer attributes naming them."""
+    if family == "gemma3":
+        specials = [
+            "<pad>",
+            "<eos>",
+            "<bos>",
+            "<unk>",
+            "<start_of_turn>",
+            "<end_of_turn>",
+            "<start_of_image>",
+            "<end_of_image>",
+            "<image_soft_token>",
+        ]
+        # eos is the end-of-turn marker, so generation and TRL's completion masks stop where a reply ends.
+        named = {
+            "pad_token": "<pad>",
+            "eos_token": "<end_of_turn>",
+            "bos_token": "<bos>",
+            "unk_token": "<unk>",
+            "boi_token": "<start_of_image>",
+            "eoi_token": "<end_of_image>",
+            "image_token": "<image_soft_token>",
+        }
+        return specials, named
+    if family in ("qwen2_5_vl", "qwen3_vl"):
+        return _qwen_tokens()
+    specials = [
+        "<|endoftext|>",
+        "<|im_start|>",
+        "<end_of_utterance>",
+        "<image>",
+        "<fake_token_around_image>",
+        "<global-img>",
+    ]
+    named = {
+        "pad_token": "<|endoftext|>",
+        "bos_token": "<|im_start|>",
+        "eos_token": "<end_of_utterance>",
+        "image_token": "<image>",
+        "fake_image_token": "<fake_token_around_image>",
+        "global_image_token": "<global-img>",
+        "end_of_utterance_token": "<end_of_utterance>",
+    }
+    return specials, named
+
+
+def _mrope_section(head_dim: int, interleaved: bool) -> list[int]:
+    """Rotary frequencies per (time, height, width), in the proportions of the released checkpoints."""
+    half = head_dim // 2
+    spatial = half * 5 // 16 if interleaved else half * 3 // 8
+    return [half - 2 * spatial, spatial, spatial]
+
+
+def _gemma3(tok, text: TextSize, vision: VisionSize):
+    head_dim = text.hidden // text.heads
+    config = Gemma3Config(
+        text_config={
+            "vocab_size": len(tok),
+            "hidden_size": text.hidden,
+            "intermediate_size": text.intermediate,
+            "num_hidden_layers": text.layers,
+            "num_attention_heads": text.heads,
+            "num_key_value_heads": text.kv_heads,
+            "head_dim": head_dim,
+            "query_pre_attn_scalar": head_dim,
+            "sliding_window": 512,
+            "layer_types": ["sliding_attention"] * (text.layers - 1) + ["full_attention"],
+            "max_position_embeddings": 8192,
+            "pad_token_id": tok.pad_token_id,
+            "bos_token_id": tok.bos_token_id,
+            "eos_token_id": tok.eos_token_id,
+        },
+        vision_config={
+            "model_type": "siglip_vision_model",
+            "hidden_size": vision.hidden,
+            "intermediate_size": vision.intermediate,
+            "num_hidden_layers": vision.layers,
+            "num_attention_heads": vision.heads,
+            "image_size": IMAGE_SIZE,
+            "patch_size": 14,  # 8 x 8 patches, pooled 2 x 2 into 16 tokens
+        },
+        mm_tokens_per_image=IMAGE_TOKENS,
+        boi_token_index=tok.boi_token_id,
+        eoi_token_index=tok.eoi_token_id,
+        image_token_index=tok.image_token_id,
+    )
+    image_processor = Gemma3ImageProcessorPil(size={"height": IMAGE_SIZE, "width": IMAGE_SIZE})
+    processor = Gemma3Processor(image_processor, tok, chat_template=tok.chat_template, image_seq_length=IMAGE_TOKENS)
+    return config, processor
+
+
+def _qwen_text(tok, text: TextSize, interleaved: bool) -> dict:
+    head_dim = text.hidden // text.heads
+    rope = {"rope_type": "default", "rope_theta": 1_000_000.0, "mrope_section": _mrope_section(head_dim, interleaved)}
+    if interleaved:
+        rope["mrope_interleaved"] = True
+    return {
+        "vocab_size": len(tok),
+        "hidden_size": text.hidden,
+        "intermediate_size": text.intermediate,
+        "num_hidden_layers": text.layers,
+        "num_attention_heads": text.heads,
+        "num_key_value_heads": text.kv_heads,
+        "head_dim": head_dim,
+        "max_position_embeddings": 8192,
+        "rope_parameters": rope,
+        "pad_token_id": tok.pad_token_id,
+        "eos_token_id": tok.eos_token_id,
+        "bos_token_id": None,
+    }
+
+
+def _qwen_ids(tok) -> dict:
+    return {
+        "image_token_id": tok.image_token_id,
+        "video_token_id": tok.video_token_id,
+        "vision_start_token_id": tok.vision_start_token_id,
+        "vision_end_token_id": tok.vision_end_token_id,
+    }
+
+
+def _qwen2_5_vl(tok, text: TextSize, vision: VisionSize):
+    config = Qwen2_5_VLConfig(
+        text_config=_qwen_text(tok, text, interleaved=False),
+        vision_config={
+            "depth": vision.layers,
+            "hidden_size": vision.hidden,
+            "intermediate_size": vision.intermediate,
+            "num_heads": vision.heads,
+            "out_hidden_size": text.hidden,
+            "patch_size": 14,
+            "spatial_merge_size": 2,
+            "window_size": IMAGE_SIZE,
+            "fullatt_block_indexes": [vision.layers - 1],
+        },
+        **_qwen_ids(tok),
+    )
+    # 112 x 112 px = 8 x 8 patches of 14 px, merged 2 x 2 into 16 tokens
+    pixels = IMAGE_SIZE * IMAGE_SIZE
+    image_processor = Qwen2VLImageProcessorPil(
+        size={"shortest_edge": pixels, "longest_edge": pixels}, patch_size=14, merge_size=2
+    )
+    return config, Qwen2_5_VLImageOnlyProcessor(image_processor, tok, chat_template=tok.chat_template)
+
+
+def _qwen3_vl(tok, text: TextSize, vision: VisionSize):
+    config = Qwen3VLConfig(
+        text_config=_qwen_text(tok, text, interleaved=True),
+        vision_config={
+            "depth": vision.layers,
+            "hidden_size": vision.hidden,
+            "intermediate_size": vision.intermediate,
+            "num_heads": vision.heads,
+            "out_hidden_size": text.hidden,
+            "patch_size": 16,
+            "spatial_merge_size": 2,
+            "num_position_embeddings": 64,
+            "deepstack_visual_indexes": [0],
+        },
+        **_qwen_ids(tok),
+    )
+    # Qwen3-VL patches are 16 px: a 112 px image is resized to 128 px = 8 x 8 patches, merged into 16 tokens
+    pixels = 128 * 128
+    image_processor = Qwen2VLImageProcessorPil(
+        size={"shortest_edge": pixels, "longest_edge": pixels}, patch_size=16, merge_size=2
+    )
+    return config, Qwen3VLImageOnlyProcessor(image_processor, tok, chat_template=tok.chat_template)
+
+
+def _smolvlm(tok, text: TextSize, vision: VisionSize):
+    config = SmolVLMConfig(
+        text_config={
+            "model_type": "llama",
+            "vocab_size": len(tok),
+            "hidden_size": text.hidden,
+            "intermediate_size": text.intermediate,
+            "num_hidden_layers": text.layers,
+            "num_attention_heads": text.heads,
+            "num_key_value_heads": text.kv_heads,
+            "max_position_embeddings": 8192,
+            "pad_token_id": tok.pad_token_id,
+            "bos_token_id": tok.bos_token_id,
+            "eos_token_id": tok.eos_token_id,
+        },
+        vision_config={
+            "hidden_size": vision.hidden,
+            "intermediate_size": vision.intermediate,
+            "num_hidden_layers": vision.layers,
+            "num_attention_heads": vision.heads,
+            "image_size": IMAGE_SIZE,
+            "patch_size": 14,  # 8 x 8 patches, pixel-shuffled by 2 into 16 tokens
+        },
+        scale_factor=2,
+        image_token_id=tok.image_token_id,
+        pad_token_id=tok.pad_token_id,
+    )
+    image_processor = SmolVLMImageProcessorPil(
+        do_image_splitting=False,
+        size={"longest_edge": IMAGE_SIZE},
+        max_image_size={"longest_edge": IMAGE_SIZE},
+    )
+    processor = SmolVLMImageOnlyProcessor(
+        image_processor, tok, image_seq_len=IMAGE_TOKENS, chat_template=tok.chat_template
+    )
+    return config, processor
+
+
+_BUILDERS = {"gemma3": _gemma3, "qwen2_5_vl": _qwen2_5_vl, "qwen3_vl": _qwen3_vl, "smolvlm": _smolvlm}
+
+
+def _stop_ids(tok) -> list[int]:
+    ids = [tok.eos_token_id]
+    if "<eos>" in tok.get_vocab():
+        ids.append(tok.convert_tokens_to_ids("<eos>"))
+    return ids
+
+
+def _write(folder: Path, family: str, size: str, seed: int) -> None:
+    specials, named = _tokens(family)
+    raw = train_tokenizer(build_corpus(seed=seed), specials)
+    tok = wrap_tokenizer(raw, named, chat_template(family))
+    config, processor = _BUILDERS[family](tok, TEXT_SIZES[size], VISION_SIZES[size])
+    torch.manual_seed(seed)
+    model = AutoModelForImageTextToText.from_config(config)
+    model.generation_config = GenerationConfig(
+        eos_token_id=_stop_ids(tok),
+        pad_token_id=tok.pad_token_id,
+        bos_token_id=tok.bos_token_id,
+        do_sample=False,
+    )
+    model.save_pretrained(folder)
+    processor.save_pretrained(folder)
+    (folder / COMPLETE_MARKER).write_text(f"{family} {size} seed={seed}\n")
+
+
+def build_tiny_model(out_dir: str | os.PathLike, family: str = "gemma3", size: str = "test", seed: int = 0) -> Path:
+    """Build (or reuse) a tiny random-weight VLM of `family` in `out_dir` and return the folder.
+
+    A folder is reused only when its completion marker, written last, is present; otherwise it is rebuilt in a
+    temporary sibling folder and moved into place, so an interrupted build never leaves a folder that looks done.
+    """
+    if family not in FAMILIES:
+        raise ValueError(f"unknown family {family!r}; choose one of {', '.join(FAMILIES)}")
+    if size not in SIZES:
+        raise ValueError(f"unknown size {size!r}; choose one of {', '.join(SIZES)}")
+    folder = Path(out_dir)
+    if (folder / COMPLETE_MARKER).is_file():
+        return folder
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    try:
+        _write(staging, family, size, seed)
+        if folder.exists():
+            shutil.rmtree(folder)
+        staging.rename(folder)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return folder

@@ -1,0 +1,129 @@
+import pytest
+import torch
+from PIL import Image
+
+from models.loading import load_model_and_processor
+from models.tiny import COMPLETE_MARKER, FAMILIES, IMAGE_TOKENS, build_tiny_model
+
+NUM_IMAGES = 10
+CAPTION = "The shells with the numbers highlighted green are being swapped.\n"
+
+
+def _images(n=NUM_IMAGES):
+    return [Image.new("RGB", (112, 112), (20 * i, 255 - 20 * i, 90)) for i in range(n)]
+
+
+def _conversation(images=None):
+    content = [{"type": "text", "text": "The initial state is: 2\nHere are the moves played:\n"}]
+    for i in range(NUM_IMAGES):
+        image_part = {"type": "image"} if images is None else {"type": "image", "image": images[i]}
+        content += [image_part, {"type": "text", "text": CAPTION}]
+    content.append({"type": "text", "text": "\nWhat is the final position of the ball?"})
+    return [{"role": "user", "content": content}]
+
+
+def _image_token_id(model):
+    config = model.config
+    return getattr(config, "image_token_id", None) or config.image_token_index
+
+
+def _inputs(processor):
+    text = processor.apply_chat_template(_conversation(), add_generation_prompt=True, tokenize=False)
+    return processor(text=[text], images=[_images()], return_tensors="pt")
+
+
+@pytest.fixture(scope="module", params=FAMILIES)
+def tiny(request, tiny_model_factory):
+    torch.set_num_threads(1)
+    folder = tiny_model_factory(request.param)
+    model, processor = load_model_and_processor(str(folder))
+    return folder, model.eval(), processor
+
+
+def test_ten_images_expand_to_sixteen_tokens_each(tiny):
+    _, model, processor = tiny
+    inputs = _inputs(processor)
+    assert int((inputs["input_ids"] == _image_token_id(model)).sum()) == NUM_IMAGES * IMAGE_TOKENS
+
+
+def test_chat_template_tokenizes_images_given_in_the_messages(tiny):
+    _, model, processor = tiny
+    inputs = processor.apply_chat_template(
+        _conversation(_images()), add_generation_prompt=True, tokenize=True, return_dict=True, return_tensors="pt"
+    )
+    assert int((inputs["input_ids"] == _image_token_id(model)).sum()) == NUM_IMAGES * IMAGE_TOKENS
+    assert torch.equal(inputs["input_ids"], _inputs(processor)["input_ids"])
+
+
+def test_forward_and_generate(tiny):
+    _, model, processor = tiny
+    inputs = _inputs(processor)
+    with torch.no_grad():
+        logits = model(**inputs).logits
+    assert logits.shape == (1, inputs["input_ids"].shape[1], len(processor.tokenizer))
+    assert torch.isfinite(logits).all()
+    generated = model.generate(**inputs, max_new_tokens=4, do_sample=False)
+    new = generated[:, inputs["input_ids"].shape[1]:]
+    assert 1 <= new.shape[1] <= 4
+    assert isinstance(processor.batch_decode(new, skip_special_tokens=True)[0], str)
+
+
+def test_save_and_reload_give_identical_logits(tiny, tmp_path):
+    _, model, processor = tiny
+    inputs = _inputs(processor)
+    model.save_pretrained(tmp_path)
+    processor.save_pretrained(tmp_path)
+    reloaded, reprocessor = load_model_and_processor(str(tmp_path))
+    again = _inputs(reprocessor)
+    assert torch.equal(inputs["input_ids"], again["input_ids"])
+    with torch.no_grad():
+        assert torch.equal(model(**inputs).logits, reloaded.eval()(**again).logits)
+
+
+def test_generation_stops_on_the_tokenizer_eos_and_pads_with_pad(tiny):
+    folder, model, processor = tiny
+    tokenizer = processor.tokenizer
+    eos = model.generation_config.eos_token_id
+    assert tokenizer.eos_token_id in (eos if isinstance(eos, list) else [eos])
+    assert model.generation_config.pad_token_id == tokenizer.pad_token_id is not None
+    assert (folder / COMPLETE_MARKER).is_file()
+
+
+def test_complete_folder_is_reused_and_unfinished_one_rebuilt(tiny_gemma3_dir, tmp_path):
+    weights = tiny_gemma3_dir / "model.safetensors"
+    stamp = weights.stat().st_mtime_ns
+    assert build_tiny_model(tiny_gemma3_dir) == tiny_gemma3_dir
+    assert weights.stat().st_mtime_ns == stamp
+
+    unfinished = tmp_path / "half"
+    unfinished.mkdir()
+    (unfinished / "config.json").write_text("{")
+    build_tiny_model(unfinished)
+    assert (unfinished / COMPLETE_MARKER).is_file()
+    load_model_and_processor(str(unfinished))
+    assert [p.name for p in tmp_path.iterdir()] == ["half"]  # no staging folder left behind
+
+
+def test_demo_size_is_a_few_million_parameters(tmp_path):
+    from transformers import AutoModelForImageTextToText
+
+    from models.tiny import _BUILDERS, TEXT_SIZES, VISION_SIZES, _tokens
+    from models.corpus import build_corpus
+    from models.tokenizer import train_tokenizer, wrap_tokenizer
+
+    specials, named = _tokens("gemma3")
+    tok = wrap_tokenizer(train_tokenizer(build_corpus(games=5, shell_rounds=5), specials), named, "")
+    config, _ = _BUILDERS["gemma3"](tok, TEXT_SIZES["demo"], VISION_SIZES["demo"])
+    with torch.device("meta"):
+        demo = AutoModelForImageTextToText.from_config(config)
+    assert 2_000_000 < sum(p.numel() for p in demo.parameters()) < 10_000_000
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [({"family": "llama"}, "unknown family"), ({"size": "huge"}, "unknown size")],
+)
+def test_bad_family_or_size_is_rejected_before_writing(tmp_path, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        build_tiny_model(tmp_path / "m", **kwargs)
+    assert not (tmp_path / "m").exists()

@@ -1,0 +1,44 @@
+import chess
+import pytest
+
+from models.corpus import build_corpus
+from models.tokenizer import train_tokenizer
+
+SPECIALS = ["<pad>", "<eos>", "<start_of_image>"]
+LINES = [
+    "Start: ball under shell 2",
+    "Move 3: ball under shell 1",
+    "Move 3: 1 swap 3, ball under shell 1",
+    "BOARD_AFTER_MOVE_4: rnbqkbnr/pppp1ppp/8/4p3/4P3/8/PPPP1PPP/RNBQKBNR",
+    "MOVE_4: e2e4, BOARD_AFTER_MOVE_4: rnbqkbnr/pppp1ppp/8/4p3/4P3/8/PPPP1PPP/RNBQKBNR",
+    "FINAL ANSWER: 3",
+    "FINAL ANSWER: " + chess.STARTING_FEN,
+]
+
+
+@pytest.fixture(scope="module")
+def tokenizer():
+    return train_tokenizer(build_corpus(seed=1, games=20, shell_rounds=20), SPECIALS)
+
+
+def test_special_tokens_take_the_first_ids_and_stay_whole(tokenizer):
+    assert [tokenizer.token_to_id(t) for t in SPECIALS] == [0, 1, 2]
+    assert tokenizer.encode("swap<start_of_image>swap").ids.count(2) == 1
+
+
+@pytest.mark.parametrize("line", LINES)
+def test_lines_round_trip(tokenizer, line):
+    assert tokenizer.decode(tokenizer.encode(line).ids) == line
+
+
+def test_digits_and_board_squares_are_single_tokens(tokenizer):
+    placement = "rnbqkbnr/pppp1ppp/8/4p3/4P3/8/PPPP1PPP/RNBQKBNR"
+    tokens = [t.removeprefix("\u0120") for t in tokenizer.encode(" " + placement).tokens]
+    assert "".join(tokens) == placement
+    assert all(len(t) == 1 for t in tokens)
+    assert all(len(t.removeprefix("\u0120")) == 1 for t in tokenizer.encode("1 swap 3 e2e4 1234").tokens if t[-1].isdigit())
+
+
+def test_vocabulary_is_small_but_merges_common_words(tokenizer):
+    assert 400 < tokenizer.get_vocab_size() <= 1024
+    assert "\u0120swap" in tokenizer.get_vocab() and "\u0120shell" in tokenizer.get_vocab()
