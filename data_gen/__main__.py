@@ -1,0 +1,3 @@
+from data_gen.cli import main
+
+raise SystemExit(main())

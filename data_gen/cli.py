@@ -1,0 +1,102 @@
+"""`python -m data_gen --domain chess|shell --out DIR [...]` and `python -m data_gen verify DIR`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from data_gen.errors import DataGenError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2, as for every other bad input
+        print(f"error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _start_ply(text: str):
+    if text == "random":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'random' or a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def _generate_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m data_gen", description="Generate a MET-Bench dataset (train/validation/test).")
+    p.add_argument("--domain", required=True, help="chess or shell")
+    p.add_argument("--out", required=True, help="output folder (written atomically)")
+    p.add_argument("--train", type=int, help="rows in train (default: the published size)")
+    p.add_argument("--validation", type=int, help="rows in validation (default: the published size)")
+    p.add_argument("--test", type=int, help="rows in test (default: the published size)")
+    p.add_argument("--num-actions", type=int, default=10, help="actions per trajectory, 1-100 (default 10)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--images", default="lazy", help="lazy (rendered on access, default) or embed (stored PNGs)")
+    p.add_argument("--image-size", type=int, default=448, help="image side in pixels (default 448)")
+    p.add_argument("--pgn", help="chess games file: .pgn, .pgn.bz2, .pgn.gz or .pgn.zst (default: built-in games)")
+    p.add_argument("--start-ply", type=_start_ply, default=0,
+                   help="ply of the game where trajectories start: a number, or 'random' (default 0)")
+    p.add_argument("--num-proc", type=int, help="worker processes (default: automatic; never changes the data)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
+    return p
+
+
+def _verify_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m data_gen verify", description="Re-check a dataset folder (ours or official).")
+    p.add_argument("path")
+    p.add_argument("--domain", help="chess or shell (default: from the folder)")
+    p.add_argument("--no-images", action="store_true", help="skip decoding/rendering the images")
+    return p
+
+
+def _print_summary(summary: dict) -> None:
+    rows = ", ".join(f"{s} {n}" for s, n in summary["rows"].items())
+    unique = ", ".join(f"{s} {n}" for s, n in summary["unique_prefixes"].items())
+    print(f"wrote {summary['domain']} dataset to {summary['out']} ({summary['source']}, "
+          f"{summary['num_actions']} actions, {summary['seconds']} s)")
+    print(f"rows: {rows}")
+    print(f"unique prefixes: {unique}; duplicates skipped: {summary['duplicates_skipped']}")
+    if "pgn_games" in summary:
+        g = summary["pgn_games"]
+        print(f"pgn games read: {g['read']}; skipped malformed: {g['malformed']}; skipped too short: {g['too_short']}")
+    for name, value in summary["baseline_test"].items():
+        print(f"test baseline {name}: {100 * value:.1f}%")
+    print(f"content hash: {summary['content_hash']}")
+
+
+def _verify(argv: list[str]) -> int:
+    from data_gen.verify import verify_dataset
+
+    args = _verify_parser().parse_args(argv)
+    report = verify_dataset(args.path, domain=args.domain, images=not args.no_images)
+    for split, n in report["rows"].items():
+        print(f"{split}: {n} rows ok")
+    print(f"verified {report['domain']} dataset {args.path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        if argv[:1] == ["verify"]:
+            return _verify(argv[1:])
+        args = _generate_parser().parse_args(argv)
+        from data_gen.generate import generate_dataset
+
+        summary = generate_dataset(
+            args.domain, args.out, train=args.train, validation=args.validation, test=args.test,
+            num_actions=args.num_actions, seed=args.seed, images=args.images, image_size=args.image_size,
+            pgn=args.pgn, start_ply=args.start_ply, num_proc=args.num_proc, overwrite=args.overwrite,
+        )
+    except DataGenError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("error: interrupted; nothing was written", file=sys.stderr)
+        return 130
+    _print_summary(summary)
+    return 0

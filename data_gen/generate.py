@@ -1,0 +1,233 @@
+"""Builds a MET-Bench DatasetDict (train/validation/test) and writes it atomically with save_to_disk."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import multiprocessing
+import os
+import shutil
+import time
+import uuid
+from pathlib import Path
+from typing import Iterator
+
+import datasets
+import pyarrow as pa
+
+from data_gen import shell
+from data_gen.chess_games import per_square_agreement
+from data_gen.content_hash import dataset_content_hash
+from data_gen.errors import DataGenError
+from data_gen.loader import METADATA_FILE
+from data_gen.pgn_source import PgnCounts, check_pgn_path
+from data_gen.render import encode_png, render_action
+from data_gen.schema import MAX_ACTIONS, SPLITS, check_domain, features_for
+from data_gen.sources import make_chunk, pgn_trajectories
+
+PUBLISHED_SIZES = {
+    "chess": {"train": 99_000, "validation": 3_000, "test": 3_000},
+    "shell": {"train": 50_000, "validation": 1_000, "test": 5_000},
+}
+IMAGE_MODES = ("lazy", "embed")
+_CHUNK = 1_000
+# A random source that keeps producing repeats gives up after this many draws per row asked for.
+_DRAWS_PER_ROW = 50
+
+
+def _check_args(domain, sizes, num_actions, images, image_size, pgn, start_ply, num_proc) -> None:
+    check_domain(domain)
+    for split, n in sizes.items():
+        if not isinstance(n, int) or n < 0:
+            raise DataGenError(f"--{split} must be a whole number >= 0, got {n!r}")
+    if sum(sizes.values()) == 0:
+        raise DataGenError("all splits are empty: ask for at least one row")
+    if not isinstance(num_actions, int) or not 1 <= num_actions <= MAX_ACTIONS:
+        raise DataGenError(f"--num-actions must be between 1 and {MAX_ACTIONS}, got {num_actions!r}")
+    if images not in IMAGE_MODES:
+        raise DataGenError(f"--images must be one of {', '.join(IMAGE_MODES)}, got {images!r}")
+    if not isinstance(image_size, int) or not 64 <= image_size <= 4096:
+        raise DataGenError(f"--image-size must be between 64 and 4096 pixels, got {image_size!r}")
+    if start_ply != "random" and (not isinstance(start_ply, int) or start_ply < 0):
+        raise DataGenError(f"--start-ply must be 'random' or a whole number >= 0, got {start_ply!r}")
+    if num_proc is not None and (not isinstance(num_proc, int) or num_proc < 1):
+        raise DataGenError(f"--num-proc must be >= 1, got {num_proc!r}")
+    if domain == "shell":
+        if pgn is not None:
+            raise DataGenError("--pgn only applies to --domain chess")
+        if start_ply != 0:
+            raise DataGenError("--start-ply only applies to --domain chess")
+        possible = shell.count_trajectories(num_actions)
+        if sum(sizes.values()) > possible:
+            raise DataGenError(
+                f"asked for {sum(sizes.values())} unique shell trajectories of {num_actions} actions, "
+                f"but only {possible} exist"
+            )
+    if pgn is not None:
+        check_pgn_path(pgn)
+
+
+def _random_candidates(domain, seed, num_actions, start_ply, num_proc, max_draws) -> Iterator[tuple | None]:
+    tasks = ((domain, seed, b, b + _CHUNK, num_actions, start_ply) for b in range(0, max_draws, _CHUNK))
+    if num_proc == 1:
+        for task in tasks:
+            yield from make_chunk(task)
+        return
+    with multiprocessing.get_context("fork").Pool(num_proc) as pool:
+        for chunk in pool.imap(make_chunk, tasks):
+            yield from chunk
+
+
+def _collect(candidates, sizes: dict) -> tuple[dict, int]:
+    """First unique trajectories, in order, to train then validation then test (so splits are disjoint)."""
+    total = sum(sizes.values())
+    order = [s for s in SPLITS for _ in range(sizes[s])]
+    taken: dict[str, list] = {s: [] for s in SPLITS}
+    seen, duplicates, count = set(), 0, 0
+    for item in candidates:
+        if count == total:
+            break
+        if item is None:
+            continue
+        key = (item[0], tuple(item[1]))
+        if key in seen:
+            duplicates += 1
+            continue
+        seen.add(key)
+        taken[order[count]].append(item)
+        count += 1
+    return taken, duplicates
+
+
+def _embed_chunk(task: tuple) -> list[list[dict]]:
+    domain, size, action_lists = task
+    return [[{"bytes": encode_png(render_action(domain, a, size)), "path": None} for a in acts] for acts in action_lists]
+
+
+def _embed_images(domain, size, action_lists, num_proc) -> list[list[dict]]:
+    tasks = [(domain, size, action_lists[i:i + 200]) for i in range(0, len(action_lists), 200)]
+    if num_proc == 1 or len(tasks) == 1:
+        chunks = map(_embed_chunk, tasks)
+        return list(itertools.chain.from_iterable(chunks))
+    with multiprocessing.get_context("fork").Pool(num_proc) as pool:
+        return list(itertools.chain.from_iterable(pool.imap(_embed_chunk, tasks)))
+
+
+def _build_split(domain, split, items, images, image_size, num_proc) -> datasets.Dataset:
+    width = max(6, len(str(len(items))))
+    columns = {
+        "example_id": [f"{domain}-{split}-{i:0{width}d}" for i in range(len(items))],
+        "initial_state": [it[0] for it in items],
+        "actions": [it[1] for it in items],
+    }
+    if images == "embed":
+        columns["image_actions"] = _embed_images(domain, image_size, columns["actions"], num_proc)
+    columns["states"] = [it[2] for it in items]
+    columns["final_state"] = [it[2][-1] for it in items]
+    return datasets.Dataset.from_dict(columns, features=features_for(domain, images == "embed"))
+
+
+def _baseline(domain: str, test_items: list) -> dict:
+    """Game-start (chess: initial board as the answer, per square) or random (shell) baseline of the test split."""
+    if not test_items:
+        return {}
+    if domain == "chess":
+        scores = [per_square_agreement(it[0], it[2][-1]) for it in test_items]
+        return {"game_start_per_square": sum(scores) / len(scores)}
+    same = sum(it[0] == it[2][-1] for it in test_items)
+    return {"random": 1 / 3, "initial_shell": same / len(test_items)}
+
+
+def _write_empty_split(folder: Path, ds: datasets.Dataset) -> None:
+    # save_to_disk writes no shard for an empty split, and load_from_disk then fails: write one empty shard.
+    name = "data-00000-of-00001.arrow"
+    schema = ds.data.schema
+    with pa.OSFile(str(folder / name), "wb") as sink, pa.ipc.new_stream(sink, schema) as writer:
+        writer.write_batch(pa.RecordBatch.from_pylist([], schema=schema))
+    state = json.loads((folder / "state.json").read_text())
+    state["_data_files"] = [{"filename": name}]
+    (folder / "state.json").write_text(json.dumps(state, indent=2))
+
+
+def _write_atomically(dataset_dict: datasets.DatasetDict, out: Path, metadata: dict, overwrite: bool) -> None:
+    tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
+    bars_were_off = datasets.utils.are_progress_bars_disabled()
+    datasets.disable_progress_bars()
+    try:
+        dataset_dict.save_to_disk(str(tmp))
+        for split, ds in dataset_dict.items():
+            if len(ds) == 0:
+                _write_empty_split(tmp / split, ds)
+        (tmp / METADATA_FILE).write_text(json.dumps(metadata, indent=2, sort_keys=True) + "\n")
+        if out.exists():
+            old = out.parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
+            os.replace(out, old)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    finally:
+        if not bars_were_off:
+            datasets.enable_progress_bars()
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def generate_dataset(domain: str, out: str | os.PathLike, *, train: int | None = None,
+                     validation: int | None = None, test: int | None = None, num_actions: int = 10,
+                     seed: int = 0, images: str = "lazy", image_size: int = 448, pgn: str | None = None,
+                     start_ply: int | str = 0, num_proc: int | None = None, overwrite: bool = False) -> dict:
+    """Generate, verify and write a dataset; returns the summary (rows, baseline, skipped games, hash).
+
+    Sizes left as None take the published split sizes. Raises DataGenError on bad input before writing.
+    """
+    started = time.perf_counter()
+    check_domain(domain)
+    given = {"train": train, "validation": validation, "test": test}
+    sizes = {s: PUBLISHED_SIZES[domain][s] if n is None else n for s, n in given.items()}
+    _check_args(domain, sizes, num_actions, images, image_size, pgn, start_ply, num_proc)
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise DataGenError(f"output {out} already exists (pass --overwrite to replace it)")
+    if not out.parent.is_dir():
+        raise DataGenError(f"parent folder of {out} does not exist")
+    total = sum(sizes.values())
+    if num_proc is None:
+        num_proc = 1 if total * num_actions < 20_000 else min(os.cpu_count() or 1, 8)
+
+    counts = PgnCounts() if pgn else None
+    if pgn:
+        candidates = pgn_trajectories(pgn, seed, num_actions, start_ply, counts)
+    else:
+        max_draws = max(10 * _CHUNK, _DRAWS_PER_ROW * total)
+        candidates = _random_candidates(domain, seed, num_actions, start_ply, num_proc, max_draws)
+    taken, duplicates = _collect(candidates, sizes)
+    found = sum(len(v) for v in taken.values())
+    if found < total:
+        where = f"the PGN file has only {found} usable games" if pgn else f"only {found} were found"
+        raise DataGenError(f"asked for {total} unique trajectories of {num_actions} actions, but {where}")
+
+    splits = {s: _build_split(domain, s, taken[s], images, image_size, num_proc) for s in SPLITS}
+    dataset_dict = datasets.DatasetDict(splits)
+    keys = {s: {(it[0], tuple(it[1])) for it in taken[s]} for s in SPLITS}
+    if any(len(keys[s]) != len(taken[s]) for s in SPLITS) or len(set().union(*keys.values())) != total:
+        raise AssertionError("splits are not disjoint and duplicate-free")  # _collect guarantees this
+    summary = {
+        "domain": domain,
+        "rows": {s: len(ds) for s, ds in splits.items()},
+        "unique_prefixes": {s: len(keys[s]) for s in SPLITS},
+        "num_actions": num_actions,
+        "duplicates_skipped": duplicates,
+        "baseline_test": _baseline(domain, taken["test"]),
+        "source": "pgn" if pgn else ("builtin" if domain == "chess" else "random-swaps"),
+        "content_hash": dataset_content_hash(dataset_dict),
+    }
+    if counts is not None:
+        summary["pgn_games"] = {"read": counts.read, "malformed": counts.malformed, "too_short": counts.too_short}
+    metadata = {"format": "met-grpo-data-gen/1", "domain": domain, "images": images, "image_size": image_size,
+                "num_actions": num_actions, "seed": seed, "start_ply": start_ply,
+                "pgn": os.path.basename(pgn) if pgn else None, **{k: summary[k] for k in ("rows", "source", "content_hash")}}
+    _write_atomically(dataset_dict, out, metadata, overwrite)
+    summary["seconds"] = round(time.perf_counter() - started, 2)
+    summary["out"] = str(out)
+    return summary

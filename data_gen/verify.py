@@ -1,0 +1,95 @@
+"""Re-checks rows: every state follows from the previous one and its action, lengths agree, images decode."""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+from data_gen.chess_games import replay
+from data_gen.errors import VerificationError
+from data_gen.shell import apply_swap
+
+
+def verify_row(row: dict, domain: str) -> None:
+    """Raise VerificationError (naming the row) unless the row is a correct trajectory."""
+    rid = row.get("example_id")
+    actions, states = list(row["actions"]), list(row["states"])
+    if len(states) != len(actions) + 1:
+        raise VerificationError(f"row {rid}: {len(actions)} actions but {len(states)} states")
+    if states[0] != row["initial_state"] or states[-1] != row["final_state"]:
+        raise VerificationError(f"row {rid}: initial_state/final_state disagree with states")
+    images = row.get("image_actions")
+    if images is not None and len(images) != len(actions):
+        raise VerificationError(f"row {rid}: {len(actions)} actions but {len(images)} images")
+    if domain == "chess":
+        try:
+            expected = replay(row["initial_state"], actions)
+        except ValueError as exc:
+            raise VerificationError(f"row {rid}: {exc}") from None
+        for i, (got, want) in enumerate(zip(states, expected)):
+            if got != want:
+                raise VerificationError(f"row {rid}: state {i} is {got!r}, replay gives {want!r}")
+    else:
+        if states[0] not in (1, 2, 3):
+            raise VerificationError(f"row {rid}: initial state {states[0]!r} is not a shell 1-3")
+        for i, action in enumerate(actions):
+            try:
+                want = apply_swap(states[i], action)
+            except ValueError as exc:
+                raise VerificationError(f"row {rid}: {exc}") from None
+            if states[i + 1] != want:
+                raise VerificationError(f"row {rid}: state {i + 1} is {states[i + 1]!r}, swap rule gives {want!r}")
+
+
+def verify_images(row: dict) -> None:
+    """Decode every image of the row (PIL images from the loader, or still-encoded dicts)."""
+    import io
+
+    from PIL import Image
+
+    for i, image in enumerate(row.get("image_actions") or []):
+        try:
+            if isinstance(image, dict):
+                image = Image.open(io.BytesIO(image["bytes"]))
+            image.load()
+        except Exception as exc:  # any decoder failure is a broken dataset
+            raise VerificationError(f"row {row.get('example_id')}: image {i} does not decode ({exc})") from None
+
+
+def verify_rows(rows: Iterable[dict], domain: str, images: bool = False) -> int:
+    """Verify rows in order; returns how many were checked."""
+    count = 0
+    for row in rows:
+        verify_row(row, domain)
+        if images:
+            verify_images(row)
+        count += 1
+    return count
+
+
+def verify_dataset(path: str, domain: str | None = None, images: bool = True) -> dict:
+    """Verify every split of a folder (ours, or a local copy of the official layout); returns row counts."""
+    import os
+
+    from data_gen.errors import DataGenError
+    from data_gen.loader import _is_our_folder, infer_domain, load_dataset_dict, read_metadata
+    from data_gen.schema import SPLITS, check_domain
+
+    if not os.path.isdir(path):
+        raise DataGenError(f"dataset folder not found: {path}")
+    if _is_our_folder(path):
+        domain = domain or (read_metadata(path) or {}).get("domain")
+        splits = load_dataset_dict(path, images=images)
+        domain = domain or infer_domain(next(iter(splits.values())))
+    else:
+        from data_gen.loader import load_split
+        from data_gen.official import load_official
+
+        if domain is None:
+            domain = infer_domain(load_official("chess", split="test", path=path))
+        splits = {s: load_split(domain, path=path, split=s, images=images) for s in SPLITS}
+    check_domain(domain)
+    counts = {}
+    for split, ds in splits.items():
+        rows = ds if images else ds.with_format(None)
+        counts[split] = verify_rows(rows, domain, images=images)
+    return {"domain": domain, "rows": counts}

@@ -1,0 +1,53 @@
+import os
+import subprocess
+import sys
+
+import pytest
+
+from data_gen.cli import main
+
+ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
+
+
+def _run(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "data_gen", *args], capture_output=True, text=True,
+                          env=env or ENV, timeout=120)
+
+
+def test_generate_prints_a_summary_then_verify_passes(tmp_path):
+    out = tmp_path / "shell"
+    result = _run("--domain", "shell", "--out", str(out), "--train", "20", "--validation", "5", "--test", "30",
+                  "--num-actions", "6", "--images", "embed", "--image-size", "96")
+    assert result.returncode == 0, result.stderr
+    assert "rows: train 20, validation 5, test 30" in result.stdout
+    assert "test baseline random: 33.3%" in result.stdout and "content hash:" in result.stdout
+    check = _run("verify", str(out))
+    assert check.returncode == 0, check.stderr
+    assert "test: 30 rows ok" in check.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--domain", "go"], "unknown domain 'go'"),
+    (["--domain", "shell", "--num-actions", "0"], "--num-actions must be between 1 and 100"),
+    (["--domain", "shell", "--num-actions", "ten"], "invalid int value"),
+    (["--domain", "shell", "--images", "png"], "--images must be one of"),
+    (["--domain", "shell", "--train", "-3"], "--train must be a whole number"),
+    (["--domain", "shell", "--num-actions", "1"], "only 9 exist"),
+    (["--domain", "chess", "--pgn", "missing.pgn"], "PGN file not found"),
+    (["--domain", "chess", "--start-ply", "soon"], "expected 'random' or a whole number"),
+    (["--domain", "shell", "--bogus"], "unrecognized arguments: --bogus"),
+    (["--domain", "shell", "--image-size", "8"], "--image-size must be between"),
+])
+def test_bad_input_is_one_error_line_exit_2_and_nothing_written(tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit) as exit_info:
+        raise SystemExit(main([*args, "--out", str(tmp_path / "out")]))
+    assert exit_info.value.code == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], captured.err
+    assert captured.out == "" and list(tmp_path.iterdir()) == []
+
+
+def test_verify_of_a_missing_folder_is_one_error_line(tmp_path, capsys):
+    assert main(["verify", str(tmp_path / "nothing")]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [f"error: dataset folder not found: {tmp_path / 'nothing'}"]
