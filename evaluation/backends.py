@@ -1,0 +1,48 @@
+"""Generation backends behind one call: generate(prompts, max_new_tokens=..., on_batch=..., progress=...)."""
+
+from __future__ import annotations
+
+from evaluation.generate import generate_responses
+
+
+class HFBackend:
+    """A local Hugging Face model; raises on failure (the responses saved so far stay on disk)."""
+
+    def __init__(self, model, processor, batch_size: int = 16):
+        self.model = model
+        self.processor = processor
+        self.batch_size = batch_size
+        self.chunk_size = batch_size * 4  # examples whose prompts (and images) are held in memory at once
+
+    def generate(self, prompts, *, max_new_tokens, on_batch=None, progress=True):
+        return generate_responses(
+            self.model,
+            self.processor,
+            prompts,
+            max_new_tokens=max_new_tokens,
+            batch_size=self.batch_size,
+            progress=progress,
+            on_batch=on_batch,
+        )
+
+
+def build_backend(config: dict):
+    if config["backend"] == "openai":
+        from evaluation.openai_backend import OpenAIBackend
+
+        backend = OpenAIBackend(
+            config["base_url"],
+            config["model"],
+            api_key_env=config["api_key_env"],
+            concurrency=config["concurrency"],
+        )
+        backend.chunk_size = max(32, config["concurrency"] * 4)
+        return backend
+    from models.loading import load_model_and_processor
+
+    import torch
+
+    model, processor = load_model_and_processor(config["model"], dtype=config.get("dtype") or "auto")
+    if torch.cuda.is_available() and model.device.type == "cpu":
+        model.to("cuda")
+    return HFBackend(model, processor, batch_size=config["batch_size"])

@@ -1,0 +1,54 @@
+"""Cascaded inference: read each image action back as text, then track the perceived actions as text."""
+
+from __future__ import annotations
+
+import hashlib
+import re
+
+from rewards.confidence import wilson_interval
+
+_UCI = re.compile(r"\b([a-h][1-8])\s*(?:-|to|\s)?\s*([a-h][1-8])([qrbn])?\b", re.IGNORECASE)
+_SWAP = re.compile(r"\b([1-3])\s*(?:swap|swaps|swapped|and|with|<->|-|,)\s*([1-3])\b", re.IGNORECASE)
+
+
+def parse_perceived_action(domain: str, response: str) -> str | None:
+    """The action a perception response names (`e2e4`, `e7e8q`, `1 swap 3`), or None."""
+    text = response or ""
+    if domain == "chess":
+        found = _UCI.findall(text)
+        if len(found) != 1:
+            return None
+        start, end, promotion = found[0]
+        return (start + end + promotion).lower()
+    found = _SWAP.findall(text)
+    pairs = {tuple(sorted((int(a), int(b)))) for a, b in found if a != b}
+    if len(pairs) != 1:
+        return None
+    low, high = pairs.pop()
+    return f"{low} swap {high}"
+
+
+def fallback_action_text(response: str) -> str:
+    """What an unreadable perception answer contributes to the cascaded prompt: its first line, short."""
+    lines = (response or "").strip().splitlines()
+    return lines[0].strip()[:40] if lines else ""
+
+
+def image_digest(image) -> str:
+    """Identical images are perceived once (greedy decoding gives them the same answer)."""
+    digest = hashlib.sha1(f"{image.mode}{image.size}".encode())
+    digest.update(image.tobytes())
+    return digest.hexdigest()
+
+
+def perception_summary(records: list[dict]) -> dict:
+    """Fraction of image actions read correctly over the finished cascaded records, with a Wilson interval."""
+    outcomes = [item["correct"] for record in records for item in record.get("perception", [])]
+    correct, total = sum(outcomes), len(outcomes)
+    lower, upper = wilson_interval(correct, total)
+    return {
+        "perception_accuracy": correct / total if total else 0.0,
+        "perception_accuracy_ci_lower": lower,
+        "perception_accuracy_ci_upper": upper,
+        "perception_count": total,
+    }

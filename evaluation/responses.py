@@ -1,0 +1,102 @@
+"""One JSONL file of responses per setting: appended and flushed per batch, resumable, repairable."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+
+class ResponseFileError(ValueError):
+    """A responses file is corrupt somewhere other than its last line."""
+
+
+def read_records(path: Path) -> tuple[list[dict], bool]:
+    """Records in file order and whether the last line was truncated (a crash mid-write).
+
+    A last line that is not valid JSON, or that lacks its newline, is a truncated write and is dropped.
+    Any other unreadable line raises ResponseFileError.
+    """
+    path = Path(path)
+    if not path.exists():
+        return [], False
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    complete, tail = lines[:-1], lines[-1]  # tail is b"" when the file ends with a newline
+    records = []
+    for number, line in enumerate(complete, start=1):
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            if number == len(complete) and not tail:
+                return records, True
+            raise ResponseFileError(f"{path}: line {number} is not valid JSON (corrupt file; fix or delete it)") from None
+        if not isinstance(record, dict) or "index" not in record or "example_id" not in record:
+            raise ResponseFileError(f"{path}: line {number} is not a response record (corrupt file; fix or delete it)")
+        records.append(record)
+    return records, bool(tail.strip())
+
+
+def latest_by_index(records: list[dict]) -> dict[int, dict]:
+    """Later records (retries) replace earlier ones for the same example."""
+    return {int(record["index"]): record for record in records}
+
+
+class ResponseStore:
+    """Responses of one setting. Call `load()` first: it validates and, if asked, repairs the file."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self._truncated = False
+        self.records: dict[int, dict] = {}
+
+    def load(self) -> dict[int, dict]:
+        records, self._truncated = read_records(self.path)
+        self.records = latest_by_index(records)
+        return self.records
+
+    @property
+    def needs_repair(self) -> bool:
+        return self._truncated
+
+    def repair(self) -> None:
+        """Drop a truncated last line (the examples on it are generated again)."""
+        if not self._truncated:
+            return
+        data = self.path.read_bytes()
+        if not data.endswith(b"\n"):
+            keep = data[: data.rfind(b"\n") + 1]
+        else:  # the last complete line is the unreadable one
+            body = data[:-1]
+            keep = body[: body.rfind(b"\n") + 1]
+        self._rewrite_bytes(keep)
+        self._truncated = False
+
+    def finished(self) -> dict[int, dict]:
+        return {index: record for index, record in self.records.items() if record.get("finished")}
+
+    def append(self, records: list[dict]) -> None:
+        """Append and flush to disk, so a crash loses at most the batch in flight."""
+        if not records:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with open(self.path, "a", encoding="utf-8") as handle:
+            for record in records:
+                handle.write(json.dumps(record, ensure_ascii=False) + "\n")
+            handle.flush()
+            os.fsync(handle.fileno())
+        for record in records:
+            self.records[int(record["index"])] = record
+
+    def rewrite(self, records: list[dict]) -> None:
+        """Replace the file atomically with `records` (one per example)."""
+        payload = "".join(json.dumps(record, ensure_ascii=False) + "\n" for record in records)
+        self._rewrite_bytes(payload.encode("utf-8"))
+        self.records = latest_by_index(records)
+
+    def _rewrite_bytes(self, data: bytes) -> None:
+        temporary = self.path.with_suffix(self.path.suffix + ".tmp")
+        temporary.write_bytes(data)
+        os.replace(temporary, self.path)

@@ -1,0 +1,437 @@
+"""One benchmark run: select examples, generate (resumably), score, and write the run folder."""
+
+from __future__ import annotations
+
+import json
+import random
+from pathlib import Path
+
+from evaluation.perception import fallback_action_text, image_digest, parse_perceived_action, perception_summary
+from evaluation.responses import ResponseFileError, ResponseStore
+from evaluation.settings import FEW_SHOT_COUNT, PERCEPTION_MAX_NEW_TOKENS, Setting, default_max_new_tokens, file_stem
+
+# Flags that define what a run measures; resuming with other values would mix two runs in one folder.
+IDENTITY_KEYS = ("model", "data", "split", "settings", "limit", "max_new_tokens", "few_shot_seed")
+
+
+class EvaluationError(Exception):
+    """Bad input or an unusable run folder: reported as one line."""
+
+
+def _one_line(error: Exception) -> str:
+    text = str(error).strip().splitlines()
+    return text[0] if text else type(error).__name__
+
+
+def read_json(path: Path):
+    return json.loads(Path(path).read_text(encoding="utf-8"))
+
+
+def write_json(path: Path, value) -> None:
+    path = Path(path)
+    temporary = path.with_suffix(path.suffix + ".tmp")
+    temporary.write_text(json.dumps(value, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    temporary.replace(path)
+
+
+def settings_from_config(config: dict) -> dict[str, Setting]:
+    return {key: Setting(**value) for key, value in config["settings"].items()}
+
+
+def stores_for(out_dir: Path, settings: dict[str, Setting]) -> dict[str, ResponseStore]:
+    return {key: ResponseStore(Path(out_dir) / "responses" / f"{file_stem(key)}.jsonl") for key in settings}
+
+
+def load_stores(stores: dict[str, ResponseStore]) -> None:
+    for store in stores.values():
+        try:
+            store.load()
+        except ResponseFileError as error:
+            raise EvaluationError(str(error)) from None
+
+
+class RunData:
+    """The datasets of a run, loaded once per domain and split."""
+
+    def __init__(self, config: dict):
+        self.config = config
+        self._datasets: dict[tuple, object] = {}
+        self._index: dict[tuple, dict] = {}
+
+    def path_for(self, domain: str) -> str | None:
+        """The --data folder of `domain`: a data_gen folder of that domain, or a folder holding `<domain>/`."""
+        paths = self.config.get("data")
+        if not paths:
+            return None
+        from data_gen.loader import read_metadata
+
+        paths = [paths] if isinstance(paths, str) else paths
+        for path in paths:
+            meta = read_metadata(path) if Path(path).is_dir() else None
+            if meta and meta.get("domain") == domain:
+                return path
+            if (Path(path) / domain).is_dir():
+                return str(Path(path) / domain)
+        if len(paths) == 1 and Path(paths[0]).is_dir() and read_metadata(paths[0]) is None:
+            return paths[0]  # a local copy of the official layout
+        raise EvaluationError(f"no {domain} dataset in --data {' '.join(paths)} (give its folder or a folder holding {domain}/)")
+
+    def dataset(self, domain: str, split: str, images: bool):
+        key = (domain, split, images)
+        if key not in self._datasets:
+            from data_gen.loader import load_split
+
+            path = self.path_for(domain)
+            try:
+                self._datasets[key] = load_split(domain, path, split=split, images=images)
+            except Exception as error:  # the loader's own message says what is missing
+                raise EvaluationError(f"cannot load the {domain} {split} split: {_one_line(error)}") from None
+        return self._datasets[key]
+
+    def index_of(self, domain: str, split: str) -> dict:
+        key = (domain, split)
+        if key not in self._index:
+            ids = self.dataset(domain, split, False)["example_id"]
+            index: dict = {}
+            for position, example_id in enumerate(ids):
+                index.setdefault(str(example_id), position)
+            self._index[key] = index
+        return self._index[key]
+
+    def with_images(self, row: dict, domain: str, split: str) -> dict:
+        """The row with its first len(actions) action images from the dataset."""
+        position = self.index_of(domain, split)[str(row["example_id"])]
+        images = self.dataset(domain, split, True)[position]["image_actions"]
+        return dict(row, image_actions=list(images[: len(row["actions"])]))
+
+    def fingerprints(self) -> dict:
+        return {
+            f"{domain}/{split}": getattr(dataset, "_fingerprint", None)
+            for (domain, split, images), dataset in self._datasets.items()
+            if not images
+        }
+
+
+def select_rows(data: RunData, settings: dict[str, Setting], config: dict) -> dict[tuple, list[dict]]:
+    from data_gen.schema import select_prefixes
+
+    selections = {}
+    for setting in settings.values():
+        key = (setting.domain, setting.num_actions)
+        if key in selections:
+            continue
+        rows = data.dataset(setting.domain, config["split"], False)
+        try:
+            selections[key] = select_prefixes(rows, setting.num_actions, config["limit"])
+        except ValueError as error:
+            raise EvaluationError(f"{setting.domain} {config['split']} split: {_one_line(error)}") from None
+    return selections
+
+
+def few_shot_rows(data: RunData, domain: str, num_actions: int, seed: int) -> list[dict]:
+    """FEW_SHOT_COUNT training rows drawn at random (seeded, the same for every test example)."""
+    from data_gen.schema import truncate_row
+
+    train = data.dataset(domain, "train", False)
+    order = list(range(len(train)))
+    random.Random(f"{seed}:{domain}:{num_actions}").shuffle(order)
+    chosen = []
+    for position in order:
+        row = train[position]
+        if len(row["actions"]) >= num_actions:
+            chosen.append(truncate_row(row, num_actions))
+        if len(chosen) == FEW_SHOT_COUNT:
+            return chosen
+    raise EvaluationError(f"the {domain} train split has fewer than {FEW_SHOT_COUNT} rows with {num_actions} actions")
+
+
+def prompt_summary(prompt: dict) -> str:
+    """The last user turn as text, images shown as <image>; earlier (few-shot) turns are only counted."""
+    messages = prompt["prompt"]
+    last = messages[-1]
+    content = last["content"]
+    if isinstance(content, str):
+        text = content
+    else:
+        text = "".join(part["text"] if part.get("type") == "text" else "<image>" for part in content)
+    if len(messages) > 1:
+        text = f"[{len(messages) - 1} earlier turns]\n" + text
+    return text
+
+
+class SettingRun:
+    """Generates the missing responses of one setting and appends them to its store."""
+
+    def __init__(self, key, setting: Setting, rows, store, backend, data: RunData, config: dict, few_shot):
+        self.key, self.setting, self.rows, self.store = key, setting, rows, store
+        self.backend, self.data, self.config, self.few_shot = backend, data, config, few_shot
+        self.perceived: dict[str, object] = {}  # image digest -> perception response (or the error)
+        self.max_new_tokens = config["max_new_tokens"] or default_max_new_tokens(
+            setting.domain, setting.style, setting.num_actions
+        )
+
+    def run(self) -> int:
+        finished = self.store.finished()
+        pending = [i for i in range(len(self.rows)) if i not in finished]
+        chunk = getattr(self.backend, "chunk_size", 64)
+        for start in range(0, len(pending), chunk):
+            self._run_chunk(pending[start : start + chunk])
+        return len(pending)
+
+    def _base_record(self, index: int, row: dict) -> dict:
+        return {
+            "index": index,
+            "example_id": str(row["example_id"]),
+            "target": row["final_state"],
+            "initial_state": row["initial_state"],
+            "actions": list(row["actions"]),
+        }
+
+    def _mask(self, row: dict) -> list[bool]:
+        from data_gen.prompts import image_mask
+
+        setting = self.setting
+        return image_mask(str(row["example_id"]), len(row["actions"]), setting.modality, setting.image_fraction)
+
+    def _run_chunk(self, indices: list[int]) -> None:
+        from data_gen.prompts import build_prompt
+
+        setting = self.setting
+        rows = {i: self.rows[i] for i in indices}
+        if setting.uses_images:
+            rows = {i: self.data.with_images(row, setting.domain, self.config["split"]) for i, row in rows.items()}
+        extras: dict[int, dict] = {i: {} for i in indices}
+        if setting.cascaded:
+            failed = self._perceive(rows, extras)
+            if failed:
+                self.store.append([dict(self._base_record(i, rows[i]), finished=False, error=failed[i]) for i in failed])
+                indices = [i for i in indices if i not in failed]
+        prompts = []
+        for i in indices:
+            row = rows[i]
+            if setting.cascaded:
+                row = dict(row, actions=extras[i]["cascaded_actions"])
+                row.pop("image_actions", None)
+            prompts.append(
+                build_prompt(
+                    row,
+                    setting.domain,
+                    style=setting.style,
+                    modality=setting.modality,
+                    image_fraction=setting.image_fraction,
+                    few_shot_rows=self.few_shot,
+                )
+            )
+        summaries = [prompt_summary(prompt) for prompt in prompts]
+        image_counts = [len(prompt.get("images") or []) for prompt in prompts]
+
+        def save(batch: list[int], texts: list) -> None:
+            from rewards.scoring import score_example
+
+            records = []
+            for j, text in zip(batch, texts):
+                i = indices[j]
+                record = self._base_record(i, rows[i])
+                record.update(prompt=summaries[j], num_images=image_counts[j], **extras[i])
+                if isinstance(text, Exception):
+                    record.update(finished=False, error=_one_line(text))
+                else:
+                    scores = score_example(setting.domain, text, rows[i]["final_state"], rows[i]["initial_state"])
+                    record.update(response=text, scores=scores, finished=True)
+                records.append(record)
+            self.store.append(records)
+
+        self.backend.generate(
+            prompts, max_new_tokens=self.max_new_tokens, on_batch=save, progress=self.config.get("progress", True)
+        )
+
+    def _perceive(self, rows: dict[int, dict], extras: dict[int, dict]) -> dict[int, str]:
+        """Read every image action back as text; returns {index: error} for rows whose perception failed."""
+        from data_gen.prompts import build_perception_prompt
+
+        domain = self.setting.domain
+        masks = {i: self._mask(row) for i, row in rows.items()}
+        wanted: dict[str, object] = {}
+        for i, row in rows.items():
+            for position, as_image in enumerate(masks[i]):
+                if as_image:
+                    image = row["image_actions"][position]
+                    digest = image_digest(image)
+                    if digest not in self.perceived:
+                        wanted.setdefault(digest, image)
+        if wanted:
+            digests = list(wanted)
+            prompts = [build_perception_prompt(domain, wanted[d]) for d in digests]
+            limit = min(PERCEPTION_MAX_NEW_TOKENS, self.config["max_new_tokens"] or PERCEPTION_MAX_NEW_TOKENS)
+            answers = self.backend.generate(
+                prompts, max_new_tokens=limit, progress=self.config.get("progress", True)
+            )
+            self.perceived.update(zip(digests, answers))
+        failed = {}
+        for i, row in rows.items():
+            actions, items = list(row["actions"]), []
+            for position, as_image in enumerate(masks[i]):
+                if not as_image:
+                    continue
+                answer = self.perceived[image_digest(row["image_actions"][position])]
+                if isinstance(answer, Exception):
+                    failed[i] = f"perception request failed: {_one_line(answer)}"
+                    break
+                parsed = parse_perceived_action(domain, answer)
+                actions[position] = parsed if parsed is not None else fallback_action_text(answer)
+                items.append(
+                    {
+                        "position": position,
+                        "action": row["actions"][position],
+                        "response": answer,
+                        "perceived": parsed,
+                        "correct": parsed == row["actions"][position],
+                    }
+                )
+            extras[i] = {"cascaded_actions": actions, "perception": items}
+        if failed:  # failed requests are asked again with the next chunk or run
+            self.perceived = {d: a for d, a in self.perceived.items() if not isinstance(a, Exception)}
+        return failed
+
+
+def baselines_for(setting: Setting, records: list[dict]) -> dict:
+    from rewards.baselines import game_start_baseline, random_baseline
+
+    rows = [{"initial_state": r["initial_state"], "final_state": r["target"]} for r in records]
+    if setting.domain == "chess":
+        return {"game_start": game_start_baseline(rows)}
+    return {"random": {"accuracy": random_baseline("shell", [row["final_state"] for row in rows])}}
+
+
+def summarize(settings: dict[str, Setting], stores: dict[str, ResponseStore]) -> dict:
+    from rewards.scoring import aggregate
+
+    summary, baselines = {}, {}
+    for key, setting in settings.items():
+        records = [record for _, record in sorted(stores[key].records.items())]
+        done = [record for record in records if record.get("finished")]
+        entry = aggregate(setting.domain, [record["scores"] for record in done])
+        entry["failed_count"] = len(records) - len(done)
+        if setting.cascaded:
+            entry.update(perception_summary(done))
+        summary[key] = entry
+        baselines[key] = baselines_for(setting, records)
+    summary["baselines"] = baselines
+    return summary
+
+
+def write_outputs(out_dir: Path, config: dict, settings, stores) -> dict:
+    from evaluation.plots import write_plots
+    from evaluation.report import write_report
+
+    summary = summarize(settings, stores)
+    write_json(Path(out_dir) / "summary.json", summary)
+    write_report(out_dir, config, summary)
+    write_plots(out_dir, config, summary)
+    return summary
+
+
+def _check_existing(out_dir: Path, config: dict, resume: bool) -> None:
+    saved_path = out_dir / "config.json"
+    has_run = saved_path.exists() or (out_dir / "responses").exists()
+    if has_run and not resume:
+        raise EvaluationError(f"{out_dir} already holds a run; pass --resume to continue it or choose another --output")
+    if resume and saved_path.exists():
+        saved = read_json(saved_path)
+        changed = [key for key in IDENTITY_KEYS if saved.get(key) != config.get(key)]
+        if changed:
+            raise EvaluationError(
+                f"{out_dir} holds a run with different {', '.join(changed)}; use the same flags to resume"
+            )
+
+
+def run(config: dict, *, resume: bool = False, backend=None) -> dict:
+    """Run every setting of `config` (see cli.build_config) into config["output"]; returns the summary."""
+    from evaluation.run_info import write_run_info
+
+    out_dir = Path(config["output"])
+    settings = settings_from_config(config)
+    _check_existing(out_dir, config, resume)
+    stores = stores_for(out_dir, settings)
+    load_stores(stores)
+
+    data = RunData(config)
+    selections = select_rows(data, settings, config)
+    selection = {key: [str(r["example_id"]) for r in selections[(s.domain, s.num_actions)]] for key, s in settings.items()}
+    few_shot = {}
+    for setting in settings.values():
+        if setting.style == "few-shot":
+            few_shot[(setting.domain, setting.num_actions)] = few_shot_rows(
+                data, setting.domain, setting.num_actions, config["few_shot_seed"]
+            )
+    selection_doc = {
+        "settings": selection,
+        "few_shot": {f"{d}@{n}": [str(r["example_id"]) for r in rows] for (d, n), rows in few_shot.items()},
+    }
+    saved_selection = out_dir / "selection.json"
+    if resume and saved_selection.exists() and read_json(saved_selection) != selection_doc:
+        raise EvaluationError(f"{out_dir}: the data now selects other examples than the saved selection.json")
+    for key, store in stores.items():
+        for index, record in store.records.items():
+            if index >= len(selection[key]) or record["example_id"] != selection[key][index]:
+                raise EvaluationError(f"{store.path}: example {record['example_id']!r} is not in this run's selection")
+
+    if backend is None:
+        from evaluation.backends import build_backend
+
+        try:
+            backend = build_backend(config)
+        except Exception as error:
+            raise EvaluationError(f"cannot load model {config['model']!r}: {_one_line(error)}") from None
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for store in stores.values():
+        store.repair()
+    write_json(out_dir / "config.json", config)
+    write_json(saved_selection, selection_doc)
+    write_run_info(out_dir, config, dataset={name: fp for name, fp in data.fingerprints().items()})
+
+    for key, setting in settings.items():
+        rows = selections[(setting.domain, setting.num_actions)]
+        few = few_shot.get((setting.domain, setting.num_actions))
+        SettingRun(key, setting, rows, stores[key], backend, data, config, few).run()
+    return write_outputs(out_dir, config, settings, stores)
+
+
+def rescore(out_dir: Path) -> dict:
+    """Score the saved responses again (e.g. after a parser change) and rewrite the outputs; no model needed."""
+    from rewards.scoring import score_example
+
+    out_dir = Path(out_dir)
+    if not (out_dir / "config.json").exists():
+        raise EvaluationError(f"{out_dir} is not a run folder (no config.json)")
+    config = read_json(out_dir / "config.json")
+    settings = settings_from_config(config)
+    stores = stores_for(out_dir, settings)
+    load_stores(stores)
+    for key, setting in settings.items():
+        store = stores[key]
+        records = []
+        for _, record in sorted(store.records.items()):
+            if record.get("finished"):
+                record = dict(record)
+                record["scores"] = score_example(
+                    setting.domain, record["response"], record["target"], record["initial_state"]
+                )
+            records.append(record)
+        if store.path.exists():
+            store.rewrite(records)
+    return write_outputs(out_dir, config, settings, stores)
+
+
+def report(out_dir: Path) -> None:
+    from evaluation.plots import write_plots
+    from evaluation.report import write_report
+
+    out_dir = Path(out_dir)
+    for name in ("config.json", "summary.json"):
+        if not (out_dir / name).exists():
+            raise EvaluationError(f"{out_dir} has no {name}; run or rescore it first")
+    config, summary = read_json(out_dir / "config.json"), read_json(out_dir / "summary.json")
+    write_report(out_dir, config, summary)
+    write_plots(out_dir, config, summary)
