@@ -1,0 +1,21 @@
+# DeepSpeed ZeRO-3 (weights sharded too); needs pip install -e '.[deepspeed]'. The cross-modal evaluation then
+# decodes on every process with the weights gathered (TRL's unwrap_model_for_generation); the main one records.
+compute_environment: LOCAL_MACHINE
+debug: false
+deepspeed_config:
+  deepspeed_multinode_launcher: standard
+  offload_optimizer_device: none
+  offload_param_device: none
+  zero3_init_flag: true
+  zero3_save_16bit_model: true
+  zero_stage: 3
+distributed_type: DEEPSPEED
+downcast_bf16: 'no'
+machine_rank: 0
+main_training_function: main
+mixed_precision: bf16
+num_machines: 1
+num_processes: 8
+rdzv_backend: static
+same_network: true
+use_cpu: false

@@ -1,0 +1,75 @@
+# GRPO on Shell Game (image) for Gemma 3 4B IT: the paper's run (Table 6.2). Launch with
+#   accelerate launch --config_file configs/accelerate/single_gpu.yaml grpo/train.py --config configs/grpo_shell_image.yaml
+# Settings from Table 6.2: optimizer, learning rate, batch, gradient accumulation, group size, 10,000 ten-action
+# trajectories. Every other setting is written out here (not left to TRL's defaults), each with the reason.
+
+# --- model -------------------------------------------------------------------------------------------------
+# The SFT warm-up's output (sft_warmup/train.py --config configs/sft_gemma3_4b_shell_image.yaml).
+# The paper starts this run from google/gemma-3-4b-it itself; set that to reproduce it without a warm-up.
+model_name_or_path: runs/sft_gemma3_4b_shell_image
+dtype: bfloat16
+attn_implementation: eager           # Gemma 3's recommended attention for training
+use_peft: false                      # full fine-tuning, which Adafactor's small optimizer state makes fit one GPU
+trust_remote_code: false
+
+# --- data and task -----------------------------------------------------------------------------------------
+domain: shell
+modality: image
+num_actions: 10
+num_train_trajectories: 10000
+dataset_path: null                   # null: the official MET-Bench training data; or a python -m data_gen folder
+prompt_style: chain-of-thought
+reward_funcs: [shell_binary]
+reward_weights: [1.0]
+
+# --- paper's hyperparameters (Table 6.2) ------------------------------------------------------------------
+optim: adafactor
+learning_rate: 5.0e-7
+per_device_train_batch_size: 1
+gradient_accumulation_steps: 16
+num_generations: 8
+# TRL generates for the whole accumulation window at once: 1 x 16 = 16 completions per optimizer
+# step = 2 prompts x 8 generations (generation_batch_size and steps_per_generation are derived from it).
+num_train_epochs: 1                  # 10,000 prompts / 2 per step = 5000 steps; the paper trains "until convergence"
+
+# --- GRPO settings the paper does not give ----------------------------------------------------------------
+beta: 0.04                           # KL to the reference policy: TRL's default when the paper's runs were made
+loss_type: grpo                      # the original sequence-normalised GRPO objective (TRL's default of that time)
+entropy_coef: 0.0                    # no entropy bonus: the KL term already keeps the policy close
+epsilon: 0.2                         # PPO-style ratio clipping of the GRPO paper
+num_iterations: 1                    # one policy update per generation: on-policy, as in the paper's TRL setup
+scale_rewards: group                 # advantages divided by the group's reward spread (original GRPO)
+temperature: 1.0                     # unmodified sampling so that groups of 8 differ enough to give a signal
+top_p: 1.0                           # no nucleus truncation
+top_k: 0                             # no top-k truncation
+max_completion_length: 1024          # a ten-move chess trace (~10 lines of ~60 characters + final FEN) is ~600-700 Gemma tokens
+mask_truncated_completions: false    # a trace cut off before its answer earns reward 0, which discourages rambling
+# TRL 1.16 has no max_prompt_length: prompts (at most ten actions, or ten 256-token images) are never truncated.
+use_vllm: false                      # set true (pip install -e '.[vllm]') with vllm_mode colocate or server for faster sampling
+vllm_mode: colocate
+lr_scheduler_type: constant          # the paper names no schedule; a constant rate suits training until convergence
+warmup_steps: 0
+max_grad_norm: 1.0
+bf16: true
+gradient_checkpointing: true         # a 4B model's activations for a whole accumulation window do not fit otherwise
+seed: 42
+
+# --- logging, checkpoints ----------------------------------------------------------------------------------
+output_dir: runs/grpo_gemma3_4b_shell_image
+logging_steps: 1                     # one line per optimizer step: each step is one fresh generation
+report_to: [tensorboard]
+log_completions: false               # samples go to samples.jsonl instead (no rich console tables)
+num_samples_to_save: 4
+save_strategy: steps
+save_steps: 50
+save_total_limit: 3
+
+# --- cross-modal evaluation (validation split, greedy, chain-of-thought) -----------------------------------
+cross_modal_eval: true
+eval_every_steps: 50
+eval_num_examples: 200
+eval_modalities: [text, image]
+eval_image_fraction: 0.5
+eval_max_new_tokens: 1024
+eval_batch_size: 16
+cross_modal_eval_on_start: true

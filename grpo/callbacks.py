@@ -1,0 +1,190 @@
+"""Cross-modal evaluation during GRPO: greedy decoding of a fixed validation subset in several modalities."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+
+from transformers import Trainer, TrainerCallback
+
+from grpo.config import modality_key
+from grpo.report import EVAL_LOG_NAME, read_eval_lines, write_cross_modal_report
+
+logger = logging.getLogger(__name__)
+
+
+def _rewrite(path: str, lines: list[dict]) -> None:
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as handle:
+        handle.writelines(json.dumps(line) + "\n" for line in lines)
+    os.replace(tmp, path)
+
+
+def _is_sharded(accelerator) -> bool:
+    """ZeRO-3 and FSDP shard the weights: every process must take part in decoding."""
+    plugin = getattr(accelerator.state, "deepspeed_plugin", None)
+    if plugin is not None and plugin.zero_stage == 3:
+        return True
+    return getattr(accelerator, "is_fsdp2", False) or accelerator.distributed_type.name == "FSDP"
+
+
+class CrossModalEvalCallback(TrainerCallback):
+    """Before training, every `every_steps` steps and at the end, decode `source` in each of `settings`.
+
+    `settings` are (modality, image_fraction) pairs. Each evaluation appends one line per setting to
+    `output_dir/cross_modal_eval.jsonl` and logs `cross_modal/<domain>-<key>/<metric>` through the trainer's
+    loggers. Call `bind(trainer)` once the trainer exists.
+    """
+
+    def __init__(self, source, processor, *, domain: str, settings: list[tuple[str, float | None]],
+                 every_steps: int, max_new_tokens: int, batch_size: int, output_dir: str,
+                 eval_on_start: bool = True, trained_modality: str | None = None):
+        self.source = source
+        self.processor = processor
+        self.domain = domain
+        self.settings = settings
+        self.every_steps = every_steps
+        self.max_new_tokens = max_new_tokens
+        self.batch_size = batch_size
+        self.output_dir = output_dir
+        self.path = os.path.join(output_dir, EVAL_LOG_NAME)
+        self.eval_on_start = eval_on_start
+        self.trained_modality = trained_modality
+        self.trainer = None
+        self._done: set[tuple[int, str]] = set()
+        self._last_step_evaluated = None
+        self._targets = [(row["final_state"], row["initial_state"]) for row in source.rows]
+
+    def bind(self, trainer) -> CrossModalEvalCallback:
+        self.trainer = trainer
+        return self
+
+    # -- scheduling -------------------------------------------------------------------------------------
+    def on_train_begin(self, args, state, control, **kwargs):
+        if state.is_world_process_zero:
+            os.makedirs(self.output_dir, exist_ok=True)
+            lines = read_eval_lines(self.path)
+            # A resumed run re-trains the steps after its checkpoint: their old lines are dropped.
+            kept = [line for line in lines if line["step"] <= state.global_step]
+            if len(kept) != len(lines) or (os.path.exists(self.path) and self._has_torn_line()):
+                _rewrite(self.path, kept)
+            self._done = {(line["step"], self._line_key(line)) for line in kept}
+        if state.global_step == 0 and self.eval_on_start:
+            reason = self._start_skip_reason()
+            if reason:
+                logger.warning("cross-modal evaluation at step 0 skipped: %s", reason)
+            else:
+                self.evaluate(state.global_step)
+
+    def on_step_end(self, args, state, control, **kwargs):
+        due = self.every_steps and state.global_step % self.every_steps == 0
+        if due or state.global_step >= state.max_steps:
+            self.evaluate(state.global_step)
+
+    def on_train_end(self, args, state, control, **kwargs):
+        if self._last_step_evaluated != state.global_step:
+            self.evaluate(state.global_step)
+        if state.is_world_process_zero:
+            write_cross_modal_report(self.output_dir, self.domain, trained_modality=self.trained_modality)
+
+    # -- evaluation ---------------------------------------------------------------------------------------
+    def _has_torn_line(self) -> bool:
+        with open(self.path) as handle:
+            return any(raw.strip() and not _parses(raw) for raw in handle)
+
+    @staticmethod
+    def _line_key(line: dict) -> str:
+        return modality_key(line["modality"], line.get("image_fraction"))
+
+    def _quantized_on_cpu(self) -> bool:
+        model = self.trainer.accelerator.unwrap_model(self.trainer.model)
+        base = model.get_base_model() if hasattr(model, "get_base_model") else model
+        quantized = getattr(base, "is_loaded_in_4bit", False) or getattr(base, "is_loaded_in_8bit", False)
+        return quantized and self.trainer.accelerator.device.type == "cpu"
+
+    def _start_skip_reason(self) -> str | None:
+        if self._quantized_on_cpu():
+            return ("bitsandbytes on CPU turns a 4-bit layer whose first forward runs in eval mode into an "
+                    "inference-only one (its LoRA would get no gradients), so the base model is not decoded; "
+                    "the first evaluation after training starts stands in for it")
+        return None
+
+    def _pending(self, step: int) -> list[tuple[str, float | None]]:
+        return [s for s in self.settings if (step, modality_key(*s)) not in self._done]
+
+    def evaluate(self, step: int) -> None:
+        from accelerate.utils import broadcast_object_list
+        from trl.models.utils import unwrap_model_for_generation
+
+        trainer = self.trainer
+        accelerator = trainer.accelerator
+        self._last_step_evaluated = step
+        pending = [self._pending(step) if accelerator.is_main_process else None]
+        if accelerator.num_processes > 1:
+            broadcast_object_list(pending)
+        pending = pending[0]
+        if not pending:
+            return
+        sharded = _is_sharded(accelerator)
+        if accelerator.is_main_process or sharded:
+            with unwrap_model_for_generation(
+                trainer.model_wrapped, accelerator,
+                gradient_checkpointing_kwargs=trainer.args.gradient_checkpointing_kwargs,
+            ) as model:
+                results = [(s, figures) for s in pending if (figures := self._try_score(model, *s)) is not None]
+            if accelerator.is_main_process:
+                self._record(step, results)
+        accelerator.wait_for_everyone()
+
+    def _try_score(self, model, modality: str, image_fraction: float | None) -> dict | None:
+        if not self._quantized_on_cpu():
+            return self._score(model, modality, image_fraction)
+        try:
+            return self._score(model, modality, image_fraction)
+        except RuntimeError as error:  # bitsandbytes' CPU inference kernels reject some small layer shapes
+            logger.warning("cross-modal evaluation of %s skipped: 4-bit decoding on CPU failed (%s)",
+                           modality_key(modality, image_fraction), str(error).splitlines()[0])
+            return None
+
+    def _score(self, model, modality: str, image_fraction: float | None) -> dict:
+        from evaluation.generate import generate_responses
+        from rewards.scoring import aggregate, score_example
+
+        chunk = self.batch_size * 4  # keeps only a few batches of rendered images alive at once
+        responses = []
+        for start in range(0, len(self.source), chunk):
+            prompts = [self.source.prompt_for(i, modality, image_fraction)
+                       for i in range(start, min(start + chunk, len(self.source)))]
+            responses += generate_responses(model, self.processor, prompts, max_new_tokens=self.max_new_tokens,
+                                            batch_size=self.batch_size, progress=False)
+        per_example = [score_example(self.domain, text, target, initial_state=initial)
+                       for text, (target, initial) in zip(responses, self._targets)]
+        return aggregate(self.domain, per_example)
+
+    def _record(self, step: int, results: list[tuple[tuple[str, float | None], dict]]) -> None:
+        metrics = {}
+        with open(self.path, "a") as handle:
+            for (modality, image_fraction), figures in results:
+                line = {"step": step, "domain": self.domain, "modality": modality}
+                if modality == "mixed":
+                    line["image_fraction"] = image_fraction
+                line.update(figures)
+                handle.write(json.dumps(line) + "\n")
+                self._done.add((step, modality_key(modality, image_fraction)))
+                prefix = f"cross_modal/{self.domain}-{modality_key(modality, image_fraction)}"
+                metrics.update({f"{prefix}/{name}": value for name, value in figures.items()
+                                if isinstance(value, (int, float))})
+            handle.flush()
+            os.fsync(handle.fileno())
+        # transformers' own log (not GRPOTrainer.log, which would flush TRL's metrics mid-window) reaches
+        # every `report_to` logger and the trainer's log_history.
+        Trainer.log(self.trainer, metrics)
+
+
+def _parses(raw: str) -> bool:
+    try:
+        json.loads(raw)
+        return True
+    except json.JSONDecodeError:
+        return False

@@ -1,0 +1,135 @@
+"""Script arguments of grpo/train.py and the start-up checks that name the offending field."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from data_gen.schema import DOMAINS
+
+MODALITIES = ("text", "image", "mixed")
+
+
+class ConfigError(ValueError):
+    """A bad setting, reported as one line `error: <field>: <why>`."""
+
+    def __init__(self, field_name: str, message: str):
+        super().__init__(f"{field_name}: {message}")
+        self.field_name = field_name
+
+
+@dataclass
+class ScriptArguments:
+    """Project settings next to TRL's GRPOConfig and ModelConfig (trust_remote_code is GRPOConfig's own)."""
+
+    domain: str = field(default="shell", metadata={"help": "chess or shell."})
+    modality: str = field(default="text", metadata={"help": "Trained modality: text, image or mixed."})
+    image_fraction: float | None = field(
+        default=None, metadata={"help": "With modality mixed: probability that an action is shown as an image."}
+    )
+    num_actions: int = field(default=10, metadata={"help": "Actions per training trajectory."})
+    num_train_trajectories: int = field(default=10000, metadata={"help": "Training trajectories (prompts)."})
+    dataset_path: str | None = field(
+        default=None, metadata={"help": "Local dataset folder (python -m data_gen); the official data when unset."}
+    )
+    prompt_style: str = field(default="chain-of-thought", metadata={"help": "Prompt style of data_gen.prompts."})
+    reward_funcs: list[str] = field(
+        default_factory=lambda: ["shell_binary"],
+        metadata={"help": "Reward names from rewards.REWARDS; weights are GRPOConfig's reward_weights."},
+    )
+    image_size: int | None = field(default=None, metadata={"help": "Rendered action image size in pixels."})
+
+    # Cross-modal evaluation callback
+    cross_modal_eval: bool = field(default=True, metadata={"help": "Run the cross-modal evaluation callback."})
+    eval_every_steps: int = field(default=50, metadata={"help": "Cross-modal evaluation every N steps (0: off)."})
+    eval_num_examples: int = field(default=100, metadata={"help": "Validation examples decoded per modality."})
+    eval_modalities: list[str] = field(
+        default_factory=lambda: ["text", "image"], metadata={"help": "Modalities decoded by the callback."}
+    )
+    eval_image_fraction: float = field(default=0.5, metadata={"help": "Image fraction of the mixed evaluation."})
+    eval_max_new_tokens: int = field(default=1024, metadata={"help": "Greedy decoding budget of the callback."})
+    eval_batch_size: int = field(default=8, metadata={"help": "Decoding batch size of the callback."})
+    cross_modal_eval_on_start: bool = field(default=True, metadata={"help": "Decode before the first step (the base model)."})
+
+    # Diagnostics
+    num_samples_to_save: int = field(
+        default=4, metadata={"help": "Completions per logging step appended to samples.jsonl (0: none)."}
+    )
+
+    # Tiny offline configs: build what is missing instead of failing
+    tiny_model_family: str | None = field(
+        default=None, metadata={"help": "Build models.tiny of this family at model_name_or_path when absent."}
+    )
+    tiny_model_size: str = field(default="test", metadata={"help": "models.tiny size (test|demo)."})
+    generate_data_if_missing: bool = field(
+        default=False, metadata={"help": "Run python -m data_gen into dataset_path when it is absent."}
+    )
+    generate_data_counts: list[int] = field(
+        default_factory=lambda: [64, 16, 16],
+        metadata={"help": "Train, validation, test sizes of a generated dataset."},
+    )
+
+
+def validate_script_args(script_args: ScriptArguments, training_args, model_args) -> None:
+    """Checks that need no data; raise ConfigError naming the field."""
+    from data_gen.prompts import STYLES
+    from rewards import REWARDS
+
+    if script_args.domain not in DOMAINS:
+        raise ConfigError("domain", f"{script_args.domain!r} is not one of {', '.join(DOMAINS)}")
+    if script_args.modality not in MODALITIES:
+        raise ConfigError("modality", f"{script_args.modality!r} is not one of {', '.join(MODALITIES)}")
+    for name in ("image_fraction", "eval_image_fraction"):
+        value = getattr(script_args, name)
+        if value is not None and not 0.0 <= value <= 1.0:
+            raise ConfigError(name, f"{value} is not in [0, 1]")
+    if script_args.modality == "mixed" and script_args.image_fraction is None:
+        raise ConfigError("image_fraction", "modality mixed needs an image_fraction")
+    for name in ("num_actions", "num_train_trajectories", "eval_num_examples", "eval_max_new_tokens",
+                 "eval_batch_size"):
+        if getattr(script_args, name) < 1:
+            raise ConfigError(name, f"must be at least 1, got {getattr(script_args, name)}")
+    if script_args.eval_every_steps < 0:
+        raise ConfigError("eval_every_steps", "must be 0 (off) or positive")
+    if script_args.prompt_style not in STYLES:
+        raise ConfigError("prompt_style", f"{script_args.prompt_style!r} is not one of {', '.join(STYLES)}")
+    for modality in script_args.eval_modalities:
+        if modality not in MODALITIES:
+            raise ConfigError("eval_modalities", f"{modality!r} is not one of {', '.join(MODALITIES)}")
+    if not script_args.reward_funcs:
+        raise ConfigError("reward_funcs", "at least one reward is needed")
+    for name in script_args.reward_funcs:
+        if name not in REWARDS:
+            raise ConfigError("reward_funcs", f"unknown reward {name!r} (known: {', '.join(sorted(REWARDS))})")
+    weights = training_args.reward_weights
+    if weights is not None and len(weights) != len(script_args.reward_funcs):
+        raise ConfigError(
+            "reward_weights", f"{len(weights)} weights for {len(script_args.reward_funcs)} reward_funcs"
+        )
+    if model_args.model_name_or_path is None:
+        raise ConfigError("model_name_or_path", "a starting model is required")
+    if script_args.generate_data_if_missing and script_args.dataset_path is None:
+        raise ConfigError("dataset_path", "generate_data_if_missing needs a dataset_path to write to")
+    if len(script_args.generate_data_counts) != 3:
+        raise ConfigError("generate_data_counts", "give three sizes: train validation test")
+    if training_args.use_vllm:
+        import importlib.util
+
+        if importlib.util.find_spec("vllm") is None:
+            raise ConfigError("use_vllm", "vLLM is not installed (pip install -e '.[vllm]')")
+    if model_args.load_in_4bit or model_args.load_in_8bit:
+        import importlib.util
+
+        if importlib.util.find_spec("bitsandbytes") is None:
+            raise ConfigError("load_in_4bit", "bitsandbytes is not installed (pip install -e '.[quant]')")
+    group_total = training_args.generation_batch_size
+    if group_total % training_args.num_generations:
+        raise ConfigError(
+            "num_generations",
+            f"generation batch of {group_total} completions does not divide into groups of "
+            f"{training_args.num_generations}",
+        )
+
+
+def modality_key(modality: str, image_fraction: float | None) -> str:
+    """Key used in logs and summaries: text, image, mixed0.5 (as evaluation's summary keys)."""
+    return f"mixed{image_fraction:g}" if modality == "mixed" else modality

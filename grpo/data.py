@@ -1,0 +1,147 @@
+"""GRPO prompt datasets: MET-Bench rows turned into TRL conversational prompts with an `images` column.
+
+The selection (which trajectories, truncated to `num_actions`) is made once on the cheap text-only view of
+the split; prompts and images are built when a row is read, so 10,000 ten-image trajectories never sit in
+memory at once.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import datasets
+
+from grpo.config import ConfigError
+
+
+def needs_images(modality: str) -> bool:
+    return modality in ("image", "mixed")
+
+
+def generate_dataset_if_missing(script_args) -> None:
+    """Write a small dataset with `python -m data_gen` when `dataset_path` does not exist yet."""
+    path = script_args.dataset_path
+    if path is None or os.path.exists(path) or not script_args.generate_data_if_missing:
+        return
+    train, validation, test = script_args.generate_data_counts
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    command = [
+        sys.executable, "-m", "data_gen", "--domain", script_args.domain, "--out", path,
+        "--train", str(train), "--validation", str(validation), "--test", str(test),
+        "--num-actions", str(script_args.num_actions), "--seed", "0", "--images", "lazy",
+    ]
+    if script_args.image_size is not None:
+        command += ["--image-size", str(script_args.image_size)]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        last = (result.stderr.strip().splitlines() or ["failed"])[-1]
+        raise ConfigError("dataset_path", f"generating a dataset into {path} failed: {last}")
+
+
+def _load(script_args, split: str, images: bool) -> datasets.Dataset:
+    from data_gen.loader import load_split
+
+    try:
+        return load_split(script_args.domain, script_args.dataset_path, split=split, images=images,
+                          image_size=script_args.image_size)
+    except (FileNotFoundError, KeyError, ValueError, OSError) as error:
+        where = script_args.dataset_path or "the official dataset"
+        raise ConfigError("dataset_path", f"cannot load split {split!r} of {where}: {error}") from error
+
+
+def _check_images(source: datasets.Dataset, script_args, field_name: str, modality: str) -> None:
+    row = source[0] if len(source) else {}
+    if not row.get("image_actions"):
+        where = script_args.dataset_path or "the official dataset"
+        raise ConfigError(field_name, f"modality {modality!r} needs action images, which {where} lacks")
+
+
+class PromptSource:
+    """Selected rows of one split; `prompt_for(i, modality, image_fraction)` builds the i-th prompt."""
+
+    def __init__(self, script_args, split: str, limit: int, with_images: bool, limit_field: str,
+                 strict_limit: bool = True, keep=None):
+        from data_gen.schema import select_prefixes
+
+        self.domain = script_args.domain
+        self.num_actions = script_args.num_actions
+        self.style = script_args.prompt_style
+        text_view = _load(script_args, split, images=False)
+        try:
+            candidates = select_prefixes(list(text_view), script_args.num_actions, None)
+        except ValueError as error:
+            raise ConfigError("num_actions", f"split {split!r}: {error}") from error
+        selected = [row for row in candidates if keep is None or keep(row)][:limit]
+        if strict_limit and len(selected) < limit:
+            raise ConfigError(limit_field, f"split {split!r} has only {len(selected)} usable trajectories of "
+                                           f"{script_args.num_actions} actions, {limit} asked for")
+        index_of = {row["example_id"]: i for i, row in enumerate(text_view)}
+        self.rows = selected
+        self.source_indices = [index_of[row["example_id"]] for row in selected]
+        self.image_view = _load(script_args, split, images=True) if with_images else None
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def row(self, i: int, with_images: bool) -> dict:
+        from data_gen.schema import truncate_row
+
+        if not with_images:
+            return self.rows[i]
+        return truncate_row(self.image_view[self.source_indices[i]], self.num_actions)
+
+    def prompt_for(self, i: int, modality: str, image_fraction: float | None = None) -> dict:
+        from data_gen.prompts import build_prompt
+
+        row = self.row(i, needs_images(modality))
+        return build_prompt(row, self.domain, style=self.style, modality=modality, image_fraction=image_fraction)
+
+
+def build_train_dataset(script_args) -> tuple[datasets.Dataset, PromptSource]:
+    """Training prompts: columns prompt, images (image/mixed only), final_state, initial_state, example_id."""
+    with_images = needs_images(script_args.modality)
+    keep = None
+    if script_args.modality == "mixed":
+        from data_gen.prompts import image_mask
+
+        # A mixed prompt that drew no image at all cannot share a generation batch with image prompts
+        # (the processor needs images for every prompt of a batch that has any): such rows are left out.
+        def keep(row):
+            return any(image_mask(row["example_id"], script_args.num_actions, "mixed", script_args.image_fraction))
+
+    source = PromptSource(script_args, "train", script_args.num_train_trajectories, with_images,
+                          "num_train_trajectories", keep=keep)
+    if with_images:
+        _check_images(source.image_view, script_args, "modality", script_args.modality)
+    table = datasets.Dataset.from_dict({
+        "row": list(range(len(source))),
+        "example_id": [row["example_id"] for row in source.rows],
+        "final_state": [row["final_state"] for row in source.rows],
+        "initial_state": [row["initial_state"] for row in source.rows],
+    })
+
+    def to_prompts(batch: dict) -> dict:
+        built = [source.prompt_for(i, script_args.modality, script_args.image_fraction) for i in batch["row"]]
+        out = {
+            "prompt": [item["prompt"] for item in built],
+            "example_id": batch["example_id"],
+            "final_state": batch["final_state"],
+            "initial_state": batch["initial_state"],
+        }
+        if with_images:
+            out["images"] = [item["images"] for item in built]
+        return out
+
+    return table.with_transform(to_prompts), source
+
+
+def build_eval_source(script_args) -> PromptSource:
+    """The fixed validation subset decoded by the cross-modal callback (first examples in order)."""
+    with_images = any(needs_images(m) for m in script_args.eval_modalities)
+    source = PromptSource(script_args, "validation", script_args.eval_num_examples, with_images,
+                          "eval_num_examples", strict_limit=False)
+    if with_images:
+        _check_images(source.image_view, script_args, "eval_modalities", "image")
+    return source

@@ -1,0 +1,104 @@
+"""End-of-run outputs of the cross-modal evaluation: the Table 6.9-style table and the accuracy-vs-step plot."""
+
+from __future__ import annotations
+
+import json
+import os
+
+from grpo.config import modality_key
+
+EVAL_LOG_NAME = "cross_modal_eval.jsonl"
+TABLE_NAME = "cross_modal_table.md"
+PLOT_NAME = "cross_modal_eval.png"
+
+
+def read_eval_lines(path: str) -> list[dict]:
+    """Complete JSON lines of an evaluation log (a line cut short by a kill is dropped)."""
+    lines = []
+    if os.path.exists(path):
+        with open(path) as handle:
+            for raw in handle:
+                try:
+                    lines.append(json.loads(raw))
+                except json.JSONDecodeError:
+                    continue
+    return lines
+
+
+def _cell(line: dict | None) -> str:
+    if line is None:
+        return "n/a"
+    accuracy, lower, upper = (100 * line[k] for k in ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper"))
+    if abs((upper - accuracy) - (accuracy - lower)) < 0.05:
+        return f"{accuracy:.1f} ± {(upper - lower) / 2:.1f}"
+    return f"{accuracy:.1f} [{lower:.1f}, {upper:.1f}]"  # lopsided near 0 or 100%: the interval itself
+
+
+def _columns(lines: list[dict]) -> list[str]:
+    keys = {modality_key(line["modality"], line.get("image_fraction")) for line in lines}
+    ordered = [k for k in ("text", "image") if k in keys]
+    return ordered + sorted(keys - {"text", "image"})
+
+
+def cross_modal_table(lines: list[dict], domain: str, trained_modality: str | None = None) -> str:
+    """Markdown: base (first evaluated step) vs. trained (last step), one column per modality, 95% intervals."""
+    lines = [line for line in lines if line["domain"] == domain]
+    if not lines:
+        return ""
+    columns = _columns(lines)
+    by_step: dict[int, dict[str, dict]] = {}
+    for line in lines:
+        by_step.setdefault(line["step"], {})[modality_key(line["modality"], line.get("image_fraction"))] = line
+    first, last = min(by_step), max(by_step)
+    trained = f"+ GRPO {trained_modality.upper()}" if trained_modality else "+ GRPO"
+    rows = [(f"BASE (step {first})", by_step[first])]
+    if last != first:
+        rows.append((f"{trained} (step {last})", by_step[last]))
+    header = "| MODEL | " + " | ".join(c.upper() for c in columns) + " |"
+    out = [
+        f"Entity tracking accuracy (%), {domain}, validation subset of {lines[0]['count']} examples; "
+        "± is half the 95% confidence interval ([low, high] where it is lopsided).",
+        "",
+        header,
+        "|" + "---|" * (len(columns) + 1),
+        f"| **{'SHELL GAME' if domain == 'shell' else 'CHESS'}** |" + " |" * len(columns),
+    ]
+    out += ["| " + name + " | " + " | ".join(_cell(cells.get(c)) for c in columns) + " |" for name, cells in rows]
+    return "\n".join(out) + "\n"
+
+
+def cross_modal_plot(lines: list[dict], domain: str, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = sorted((line for line in lines if line["domain"] == domain), key=lambda line: line["step"])
+    figure, axis = plt.subplots(figsize=(6, 4))
+    for key in _columns(lines):
+        series = [line for line in lines if modality_key(line["modality"], line.get("image_fraction")) == key]
+        steps = [line["step"] for line in series]
+        axis.plot(steps, [100 * line["accuracy"] for line in series], marker="o", label=key)
+        axis.fill_between(steps, [100 * line["accuracy_ci_lower"] for line in series],
+                          [100 * line["accuracy_ci_upper"] for line in series], alpha=0.2)
+    axis.set_xlabel("training step")
+    axis.set_ylabel("accuracy (%)")
+    axis.set_title(f"{domain}: cross-modal accuracy during GRPO")
+    axis.set_ylim(0, 100)
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def write_cross_modal_report(output_dir: str, domain: str, trained_modality: str | None = None) -> list[str]:
+    """Write the table and the plot from output_dir/cross_modal_eval.jsonl; returns the paths written."""
+    lines = read_eval_lines(os.path.join(output_dir, EVAL_LOG_NAME))
+    if not any(line["domain"] == domain for line in lines):
+        return []
+    table_path = os.path.join(output_dir, TABLE_NAME)
+    with open(table_path, "w") as handle:
+        handle.write(cross_modal_table(lines, domain, trained_modality))
+    plot_path = os.path.join(output_dir, PLOT_NAME)
+    cross_modal_plot(lines, domain, plot_path)
+    return [table_path, plot_path]

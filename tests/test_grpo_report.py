@@ -1,0 +1,46 @@
+"""Cross-modal table/plot and the evaluation log reader."""
+
+import json
+
+from grpo.report import cross_modal_table, read_eval_lines, write_cross_modal_report
+
+
+def _line(step, modality, accuracy, **extra):
+    return {"step": step, "domain": "shell", "modality": modality, "accuracy": accuracy,
+            "accuracy_ci_lower": accuracy - 0.05, "accuracy_ci_upper": accuracy + 0.05,
+            "invalid_count": 0, "count": 20, **extra}
+
+
+def test_table_has_base_and_trained_rows_with_intervals():
+    lines = [_line(0, "text", 0.4), _line(0, "image", 0.3), _line(10, "text", 0.9), _line(10, "image", 0.35)]
+    table = cross_modal_table(lines, "shell", trained_modality="text")
+    assert "| MODEL | TEXT | IMAGE |" in table
+    assert "| BASE (step 0) | 40.0 ± 5.0 | 30.0 ± 5.0 |" in table
+    assert "| + GRPO TEXT (step 10) | 90.0 ± 5.0 | 35.0 ± 5.0 |" in table
+
+
+def test_mixed_column_and_missing_cells():
+    lines = [_line(0, "text", 0.5), _line(4, "text", 0.6), _line(4, "mixed", 0.2, image_fraction=0.5)]
+    table = cross_modal_table(lines, "shell", trained_modality="mixed")
+    assert "| MODEL | TEXT | MIXED0.5 |" in table
+    assert "| BASE (step 0) | 50.0 ± 5.0 | n/a |" in table
+
+
+def test_lopsided_interval_is_written_out():
+    line = {**_line(0, "text", 0.0), "accuracy_ci_lower": 0.0, "accuracy_ci_upper": 0.658}
+    assert "| BASE (step 0) | 0.0 [0.0, 65.8] |" in cross_modal_table([line], "shell")
+
+
+def test_reader_drops_a_torn_last_line_and_report_writes_files(tmp_path):
+    path = tmp_path / "cross_modal_eval.jsonl"
+    path.write_text(json.dumps(_line(0, "text", 0.5)) + "\n" + json.dumps(_line(2, "text", 0.7)) + "\n{\"step\": 4, \"dom")
+    assert [line["step"] for line in read_eval_lines(str(path))] == [0, 2]
+    written = write_cross_modal_report(str(tmp_path), "shell", trained_modality="text")
+    assert (tmp_path / "cross_modal_table.md").read_text().count("step") >= 2
+    assert (tmp_path / "cross_modal_eval.png").stat().st_size > 1000
+    assert len(written) == 2
+
+
+def test_report_without_lines_writes_nothing(tmp_path):
+    assert write_cross_modal_report(str(tmp_path), "chess") == []
+    assert not (tmp_path / "cross_modal_table.md").exists()

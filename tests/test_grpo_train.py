@@ -1,0 +1,148 @@
+"""grpo/train.py end to end on the tiny configs (CPU, offline): LoRA, the cross-modal callback, two processes
+under `accelerate launch`, and a kill followed by a resume."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from safetensors.torch import load_file
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAIN = str(ROOT / "grpo" / "train.py")
+ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false",
+       "OMP_NUM_THREADS": "1"}
+# Small everywhere: two examples per evaluation, short generations.
+FAST = ["--eval_num_examples", "2", "--eval_max_new_tokens", "8", "--max_completion_length", "8",
+        "--eval_every_steps", "1"]
+
+pytestmark = pytest.mark.slow
+
+
+def _config(domain, modality):
+    return str(ROOT / "configs" / f"grpo_{domain}_{modality}_tiny.yaml")
+
+
+def _run(args, timeout=600):
+    result = subprocess.run(args, cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=timeout)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return result
+
+
+def _eval_lines(out):
+    return [json.loads(line) for line in (out / "cross_modal_eval.jsonl").read_text().splitlines()]
+
+
+def _final_step(out):
+    states = sorted(out.glob("checkpoint-*/trainer_state.json"), key=lambda p: int(p.parent.name.split("-")[1]))
+    return json.loads(states[-1].read_text())["global_step"]
+
+
+@pytest.fixture(scope="module")
+def text_run(tmp_path_factory):
+    """shell/text with LoRA from nothing prepared: the tiny model and the dataset are built on first use."""
+    root = tmp_path_factory.mktemp("grpo-text")
+    out = root / "run"
+    _run([sys.executable, TRAIN, "--config", _config("shell", "text"), "--output_dir", str(out),
+          "--model_name_or_path", str(root / "tiny-model"), "--dataset_path", str(root / "data" / "shell"),
+          "--max_steps", "2", *FAST])
+    return root, out
+
+
+def test_text_run_saves_a_full_merged_model_and_its_adapter(text_run):
+    from models.loading import load_model_and_processor
+
+    root, out = text_run
+    assert (out / "adapter" / "adapter_config.json").is_file()
+    model, processor = load_model_and_processor(str(out))
+    assert not hasattr(model, "peft_config") and processor is not None
+
+
+def test_training_changed_the_weights(text_run):
+    root, out = text_run
+    base = load_file(root / "tiny-model" / "model.safetensors")
+    trained = load_file(out / "model.safetensors")
+    projections = [k for k in base if "language_model" in k and "q_proj.weight" in k]
+    assert projections and any(not (base[k] == trained[k]).all() for k in projections)
+
+
+def test_callback_logs_both_modalities_at_every_evaluation(text_run):
+    _, out = text_run
+    lines = _eval_lines(out)
+    assert sorted((line["step"], line["modality"]) for line in lines) == [
+        (s, m) for s in (0, 1, 2) for m in ("image", "text")]
+    for line in lines:
+        assert line["domain"] == "shell" and line["count"] == 2
+        assert 0 <= line["accuracy_ci_lower"] <= line["accuracy"] <= line["accuracy_ci_upper"] <= 1
+        assert 0 <= line["invalid_count"] <= line["count"]
+    table = (out / "cross_modal_table.md").read_text()
+    assert "BASE (step 0)" in table and "+ GRPO TEXT (step 2)" in table
+    assert (out / "cross_modal_eval.png").stat().st_size > 0
+
+
+def test_training_log_carries_grpo_diagnostics(text_run):
+    _, out = text_run
+    history = json.loads((out / "checkpoint-2" / "trainer_state.json").read_text())["log_history"]
+    train_logs = [entry for entry in history if "loss" in entry]
+    for key in ("rewards/shell_binary/mean", "rewards/shell_binary/std", "frac_reward_zero_std",
+                "valid_answer_rate", "completions/mean_length"):
+        assert all(key in entry for entry in train_logs), key
+    assert any("cross_modal/shell-image/accuracy" in entry for entry in history)
+    samples = [json.loads(line) for line in (out / "samples.jsonl").read_text().splitlines()]
+    assert samples and {"step", "completion", "reward", "valid", "target"} <= set(samples[0])
+
+
+def test_run_info_records_config_and_dataset(text_run):
+    _, out = text_run
+    info = json.loads((out / "run_info.json").read_text())
+    assert info["config"]["script"]["domain"] == "shell"
+    assert info["config"]["training"]["max_steps"] == 2
+    assert info["dataset_fingerprint"]
+
+
+def test_two_processes_under_accelerate(tmp_path, tiny_gemma3_dir, shell_dataset_dir):
+    out = tmp_path / "run"
+    _run([sys.executable, "-m", "accelerate.commands.launch", "--cpu", "--num_processes", "2",
+          "--num_machines", "1", "--mixed_precision", "no", "--dynamo_backend", "no", TRAIN,
+          "--config", _config("shell", "text"), "--output_dir", str(out), "--model_name_or_path",
+          str(tiny_gemma3_dir), "--dataset_path", str(shell_dataset_dir), "--max_steps", "1", *FAST])
+    lines = _eval_lines(out)
+    assert sorted((line["step"], line["modality"]) for line in lines) == [
+        (0, "image"), (0, "text"), (1, "image"), (1, "text")]
+    assert (out / "model.safetensors").is_file()
+
+
+def test_killed_image_run_resumes_to_the_same_step(tmp_path, tiny_gemma3_dir, shell_dataset_dir):
+    out = tmp_path / "run"
+    args = [sys.executable, TRAIN, "--config", _config("shell", "image"), "--output_dir", str(out),
+            "--model_name_or_path", str(tiny_gemma3_dir), "--dataset_path", str(shell_dataset_dir),
+            "--max_steps", "3", "--save_steps", "1", "--save_total_limit", "5", *FAST]
+    process = subprocess.Popen(args, cwd=ROOT, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 400
+    while not (out / "checkpoint-1" / "trainer_state.json").exists():
+        assert process.poll() is None and time.monotonic() < deadline, "no checkpoint before the process ended"
+        time.sleep(0.2)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not (out / "model.safetensors").exists()
+
+    _run(args + ["--resume_from_checkpoint", "true"])
+    assert _final_step(out) == 3
+    keys = [(line["step"], line["modality"]) for line in _eval_lines(out)]
+    assert len(keys) == len(set(keys)), "a step's lines were written twice"
+    assert sorted(keys) == [(s, m) for s in (0, 1, 2, 3) for m in ("image", "text")]
+    assert (out / "model.safetensors").is_file()
+
+
+def test_qlora_on_cpu_defers_the_base_evaluation_and_says_so(tmp_path, tiny_gemma3_dir, shell_dataset_dir):
+    out = tmp_path / "run"
+    result = _run([sys.executable, TRAIN, "--config", _config("shell", "text"), "--output_dir", str(out),
+                   "--model_name_or_path", str(tiny_gemma3_dir), "--dataset_path", str(shell_dataset_dir),
+                   "--load_in_4bit", "true", "--eval_modalities", "text", "--max_steps", "1", *FAST])
+    assert "cross-modal evaluation at step 0 skipped: bitsandbytes" in result.stderr
+    assert [(line["step"], line["modality"]) for line in _eval_lines(out)] == [(1, "text")]
+    assert (out / "adapter" / "adapter_config.json").is_file() and (out / "model.safetensors").is_file()
