@@ -1,0 +1,91 @@
+"""The SFT warm-up dataset: benchmark chain-of-thought prompts paired with checked demonstrations.
+
+Rows are in TRL's conversational prompt-completion format (`prompt`, `completion`, `images`), so SFTTrainer takes
+the loss on the completion (the assistant turn) only. Only the training split may be used.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+import datasets
+
+from data_gen.prompts import DEFAULT_STYLE, build_prompt, image_mask
+from data_gen.schema import select_prefixes
+from sft_warmup.demonstrations import DEFAULT_DEMO_STYLE, make_demonstration
+
+TRAIN_SPLIT = "train"
+_CHUNK = 64  # rows built per Arrow chunk, so 1,000 ten-image examples never sit in memory as PIL images
+
+
+def sft_features(domain: str) -> datasets.Features:
+    state = datasets.Value("string") if domain == "chess" else datasets.Value("int64")
+    part = {"type": datasets.Value("string"), "text": datasets.Value("string")}
+    return datasets.Features({
+        "prompt": datasets.List({"role": datasets.Value("string"), "content": datasets.List(part)}),
+        "completion": datasets.List({"role": datasets.Value("string"), "content": datasets.Value("string")}),
+        "images": datasets.List(datasets.Image()),
+        "example_id": datasets.Value("string"),
+        "initial_state": state,
+        "final_state": state,
+    })
+
+
+def sft_example(row: dict, domain: str, demo_style: str = DEFAULT_DEMO_STYLE, modality: str = "text",
+                image_fraction: float | None = None) -> dict:
+    """One training example from a truncated row: the evaluation's prompt and the demonstration answer."""
+    prompt = build_prompt(row, domain, style=DEFAULT_STYLE, modality=modality, image_fraction=image_fraction)
+    mask = image_mask(str(row["example_id"]), len(row["actions"]), modality, image_fraction)
+    answer = make_demonstration(row, domain, demo_style, mask=mask)
+    return {
+        "prompt": prompt["prompt"],
+        "completion": [{"role": "assistant", "content": answer}],
+        "images": prompt["images"],
+        "example_id": str(row["example_id"]),
+        "initial_state": row["initial_state"],
+        "final_state": row["final_state"],
+    }
+
+
+def build_sft_examples(rows: Iterable[dict], domain: str, *, num_actions: int, num_demonstrations: int | None,
+                       demo_style: str = DEFAULT_DEMO_STYLE, modality: str = "text",
+                       image_fraction: float | None = None, images_for=None) -> datasets.Dataset:
+    """The SFT dataset from training rows, selected as the benchmark selects (unique truncated prefixes).
+
+    `images_for(index)` returns the action images of the index-th row; without it, rows carry their own
+    `image_actions` (or have them drawn). Images are fetched per chunk, after selection.
+    """
+    indexed = ({**row, "_index": index} for index, row in enumerate(rows))
+    selected = select_prefixes(indexed, num_actions, num_demonstrations)
+    features = sft_features(domain)
+    chunks = []
+    for start in range(0, len(selected), _CHUNK):
+        examples = []
+        for row in selected[start:start + _CHUNK]:
+            if images_for is not None and modality != "text":
+                row = {**row, "image_actions": list(images_for(row["_index"]))[:num_actions]}
+            examples.append(sft_example(row, domain, demo_style, modality, image_fraction))
+        chunks.append(datasets.Dataset.from_list(examples, features=features))
+    if not chunks:
+        raise ValueError("no training rows to build demonstrations from")
+    return datasets.concatenate_datasets(chunks) if len(chunks) > 1 else chunks[0]
+
+
+def build_sft_dataset(domain: str, *, dataset_path: str | None, split: str = TRAIN_SPLIT, num_actions: int = 10,
+                      num_demonstrations: int | None = 1000, demo_style: str = DEFAULT_DEMO_STYLE,
+                      modality: str = "text", image_fraction: float | None = None,
+                      image_size: int | None = None) -> datasets.Dataset:
+    """Load the training split (ours at `dataset_path`, or the official one when None) and build the SFT dataset."""
+    if split != TRAIN_SPLIT:
+        raise ValueError(f"demonstrations come from the train split only, not {split!r}")
+    from data_gen.loader import load_split
+
+    image_mask("", 0, modality, image_fraction)  # bad modality/fraction fails before any loading
+    text_rows = load_split(domain, path=dataset_path, split=TRAIN_SPLIT, images=False)
+    images_for = None
+    if modality != "text":
+        image_rows = load_split(domain, path=dataset_path, split=TRAIN_SPLIT, images=True, image_size=image_size)
+        images_for = lambda index: image_rows[index]["image_actions"]  # noqa: E731
+    return build_sft_examples(text_rows, domain, num_actions=num_actions, num_demonstrations=num_demonstrations,
+                              demo_style=demo_style, modality=modality, image_fraction=image_fraction,
+                              images_for=images_for)

@@ -1,0 +1,108 @@
+"""SFT warm-up: TRL's SFTTrainer on checked step-by-step demonstrations.
+
+    python -m sft_warmup.train --config configs/sft_shell_text_tiny.yaml [--key value ...]
+    accelerate launch -m sft_warmup.train --config configs/sft_gemma3_4b_shell_image.yaml
+
+The final model is written to `output_dir` itself as a full model (with LoRA: merged; the adapter alone goes to
+`output_dir/adapter/`), ready to be the GRPO stage's `model_name_or_path`.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import torch
+from trl import ModelConfig, SFTConfig, SFTTrainer, TrlParser
+
+from models.lora import lora_config_from_args, save_final_model
+from sft_warmup.config import ScriptArguments
+from sft_warmup.dataset import build_sft_dataset
+
+
+def ensure_dataset(script_args: ScriptArguments) -> str | None:
+    """The dataset folder to read (generated first when asked and absent); None for the official data."""
+    if script_args.official:
+        return None
+    path = Path(script_args.dataset_path)
+    if not path.exists() and script_args.generate_data_if_missing:
+        from data_gen.generate import generate_dataset
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        size = script_args.image_size or 448
+        generate_dataset(script_args.domain, path, train=script_args.train_rows_to_generate,
+                         validation=script_args.generate_eval_rows, test=script_args.generate_eval_rows,
+                         num_actions=script_args.num_actions, seed=script_args.generate_seed, images="lazy",
+                         image_size=size)
+    return str(path)
+
+
+def ensure_model(script_args: ScriptArguments, model_args: ModelConfig) -> str:
+    """model_name_or_path, or a tiny model built (once) when it is not set."""
+    if model_args.model_name_or_path:
+        return model_args.model_name_or_path
+    from models.tiny import build_tiny_model
+
+    family, size = script_args.tiny_model_family, script_args.tiny_model_size
+    folder = script_args.tiny_model_dir or f"runs/tiny_models/{family}_{size}"
+    return str(build_tiny_model(folder, family=family, size=size))
+
+
+def prepare(script_args: ScriptArguments, training_args: SFTConfig, model_args: ModelConfig):
+    """The SFT dataset and the (model, processor) to train; input problems raise one-line errors here."""
+    from models.loading import load_model_and_processor, prepare_for_training
+
+    script_args.validate()
+    dataset = build_sft_dataset(
+        script_args.domain, dataset_path=ensure_dataset(script_args), num_actions=script_args.num_actions,
+        num_demonstrations=script_args.num_demonstrations, demo_style=script_args.demo_style,
+        modality=script_args.modality, image_fraction=script_args.image_fraction, image_size=script_args.image_size,
+    )
+    revision = None if model_args.model_revision == "main" else model_args.model_revision
+    model, processor = load_model_and_processor(
+        ensure_model(script_args, model_args), dtype=model_args.dtype or "auto",
+        attn_implementation=model_args.attn_implementation, trust_remote_code=training_args.trust_remote_code,
+        load_in_4bit=model_args.load_in_4bit, revision=revision,
+    )
+    if model_args.load_in_4bit:
+        model = prepare_for_training(model, gradient_checkpointing=training_args.gradient_checkpointing)
+    return dataset, model, processor
+
+
+def train(script_args: ScriptArguments, training_args: SFTConfig, model_args: ModelConfig, prepared=None) -> str:
+    """Run SFT and save the final model; returns output_dir."""
+    if not torch.cuda.is_available() and (training_args.bf16 or training_args.fp16):
+        training_args.bf16 = training_args.fp16 = False  # mixed precision is a GPU setting here
+    dataset, model, processor = prepared or prepare(script_args, training_args, model_args)
+    trainer = SFTTrainer(model=model, args=training_args, train_dataset=dataset, processing_class=processor,
+                         peft_config=lora_config_from_args(model_args))
+    trainer.train()
+    save_final_model(trainer, processor, training_args.output_dir)
+    return training_args.output_dir
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[ScriptArguments, SFTConfig, ModelConfig]:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not torch.cuda.is_available():
+        argv += ["--bf16", "false"]  # SFTConfig refuses bf16 without a GPU; the last value given wins
+    script_args, training_args, model_args = TrlParser((ScriptArguments, SFTConfig, ModelConfig)).parse_args_and_config(argv)
+    script_args.validate()
+    return script_args, training_args, model_args
+
+
+def main(argv: list[str] | None = None) -> int:
+    from data_gen.errors import DataGenError
+    from models.errors import ModelNotAvailableError
+
+    try:
+        script_args, training_args, model_args = parse_args(argv)
+        prepared = prepare(script_args, training_args, model_args)
+    except (DataGenError, ModelNotAvailableError, ValueError, OSError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    train(script_args, training_args, model_args, prepared)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

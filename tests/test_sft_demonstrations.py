@@ -1,0 +1,100 @@
+import pytest
+
+from data_gen.prompts import build_prompt
+from rewards.parsing import parse_chess_answer, parse_shell_answer
+from sft_warmup.dataset import build_sft_examples
+from sft_warmup.demonstrations import DEFAULT_DEMO_STYLE, DemonstrationError, make_demonstration
+from tests.test_prompts import chess_row, shell_row
+
+
+def test_shell_track_format():
+    row = {"example_id": "s", "initial_state": 2, "actions": ["1 swap 2", "2 swap 3"], "states": [2, 1, 1],
+           "final_state": 1}
+    assert make_demonstration(row, "shell", "track") == (
+        "Start: ball under shell 2\nMove 1: ball under shell 1\nMove 2: ball under shell 1\nFINAL ANSWER: 1")
+    assert make_demonstration(row, "shell", "transcribe-then-track") == (
+        "Start: ball under shell 2\nMove 1: 1 swap 2, ball under shell 1\nMove 2: 2 swap 3, ball under shell 1\n"
+        "FINAL ANSWER: 1")
+    assert make_demonstration(row, "shell", "final-only") == "FINAL ANSWER: 1"
+
+
+def test_chess_formats():
+    row = chess_row(2, images=False)
+    final = "rnbqkbnr/pppp1ppp/8/4p3/4P3/8/PPPP1PPP/RNBQKBNR w KQkq - 0 2"
+    assert row["final_state"] == final
+    after_1 = "rnbqkbnr/pppppppp/8/8/4P3/8/PPPP1PPP/RNBQKBNR"
+    assert make_demonstration(row, "chess", "track") == (
+        f"BOARD_AFTER_MOVE_1: {after_1}\nBOARD_AFTER_MOVE_2: {final.split()[0]}\nFINAL ANSWER: {final}")
+    assert make_demonstration(row, "chess", "transcribe-then-track") == (
+        f"MOVE_1: e2e4, BOARD_AFTER_MOVE_1: {after_1}\nMOVE_2: e7e5, BOARD_AFTER_MOVE_2: {final.split()[0]}\n"
+        f"FINAL ANSWER: {final}")
+    assert make_demonstration(row, "chess", "final-only") == f"FINAL ANSWER: {final}"
+
+
+@pytest.mark.parametrize("style", ["track", "transcribe-then-track", "final-only"])
+def test_demonstrations_parse_back_to_the_target(style):
+    for length in (0, 1, 10):
+        chess = chess_row(length, images=False)
+        assert parse_chess_answer(make_demonstration(chess, "chess", style)) == chess["final_state"]
+        shell = shell_row(length, images=False)
+        assert parse_shell_answer(make_demonstration(shell, "shell", style)) == shell["final_state"]
+
+
+def test_wrong_states_fail_the_reward_check():
+    row = shell_row(3, images=False)
+    wrong = dict(row, states=row["states"][:-1] + [4], final_state=4)  # no shell 4: the reward gives 0
+    with pytest.raises(DemonstrationError):
+        make_demonstration(wrong, "shell", "track")
+    chess = chess_row(2, images=False)
+    broken = dict(chess, states=chess["states"][:-1] + ["not a fen"], final_state="not a fen")
+    with pytest.raises(DemonstrationError, match="scores 0.0"):
+        make_demonstration(broken, "chess", "track")
+
+
+@pytest.mark.parametrize("row,message", [
+    (dict(shell_row(3, images=False), states=[2, 1]), "states"),
+    (dict(shell_row(3, images=False), final_state=3 if shell_row(3)["final_state"] != 3 else 1), "truncate"),
+])
+def test_inconsistent_rows_are_refused(row, message):
+    with pytest.raises(DemonstrationError, match=message):
+        make_demonstration(row, "shell", "track")
+
+
+def test_bad_style_domain_and_mask():
+    row = shell_row(2, images=False)
+    with pytest.raises(DemonstrationError, match="demonstration style"):
+        make_demonstration(row, "shell", "steps")
+    with pytest.raises(DemonstrationError, match="domain"):
+        make_demonstration(row, "minecraft", "track")
+    with pytest.raises(DemonstrationError, match="mask"):
+        make_demonstration(row, "shell", "track", mask=[True])
+
+
+@pytest.mark.parametrize("domain,make_row", [("chess", chess_row), ("shell", shell_row)])
+@pytest.mark.parametrize("modality", ["text", "image", "mixed"])
+def test_sft_examples_are_prompt_completion_rows(domain, make_row, modality):
+    rows = [make_row(12, example_id=f"{domain}-{i}") for i in range(3)]
+    if domain == "shell":
+        for i, row in enumerate(rows):  # three distinct trajectories
+            rows[i] = make_row(12, example_id="x" * (i + 1), start=1 + i)
+    dataset = build_sft_examples(rows, domain, num_actions=10, num_demonstrations=None if domain == "shell" else 1,
+                                 modality=modality, image_fraction=0.5)
+    assert set(dataset.column_names) >= {"prompt", "completion", "images"}
+    for example, row in zip(dataset, rows):
+        short = dict(row, actions=row["actions"][:10], image_actions=row["image_actions"][:10],
+                     states=row["states"][:11], final_state=row["states"][10])
+        expected = build_prompt(short, domain, modality=modality, image_fraction=0.5)
+        assert [m["role"] for m in example["prompt"]] == ["user"]
+        texts = [p["text"] for p in example["prompt"][0]["content"] if p["type"] == "text"]
+        assert texts == [p["text"] for p in expected["prompt"][0]["content"] if p["type"] == "text"]
+        assert len(example["images"]) == len(expected["images"])
+        assert example["completion"] == [
+            {"role": "assistant", "content": make_demonstration(short, domain, DEFAULT_DEMO_STYLE)}]
+        assert example["final_state"] == row["states"][10]
+
+
+def test_sft_examples_skip_repeated_prefixes_and_check_the_count():
+    rows = [shell_row(10, example_id="same") for _ in range(3)]
+    assert len(build_sft_examples(rows, "shell", num_actions=10, num_demonstrations=None)) == 1
+    with pytest.raises(ValueError, match="fewer than the 2"):
+        build_sft_examples(rows, "shell", num_actions=10, num_demonstrations=2)
