@@ -21,6 +21,8 @@ from models.processors import IMAGE_ONLY_PROCESSORS, register_processors
 DEFAULT_MODEL = "google/gemma-3-4b-it"
 # TRL's own Gemma 3 examples train with eager attention: sdpa mishandles Gemma 3's sliding-window masks.
 EAGER_BY_DEFAULT = frozenset({"gemma3"})
+# Module names of the vision side across the supported families (Gemma 3, Qwen-VL, SmolVLM/Idefics3).
+VISION_MODULES = ("vision_tower", "multi_modal_projector", "visual", "vision_model", "connector")
 DTYPES = {"auto": "auto", "bfloat16": torch.bfloat16, "float16": torch.float16, "float32": torch.float32}
 
 
@@ -119,6 +121,9 @@ def load_model_and_processor(
             bnb_4bit_quant_type="nf4",
             bnb_4bit_use_double_quant=True,
             bnb_4bit_compute_dtype=compute,
+            # QLoRA quantizes the language model only: a 4-bit vision tower breaks image decoding on CPU
+            # and is not what LoRA trains anyway.
+            llm_int8_skip_modules=list(VISION_MODULES) + ["lm_head"],
         )
     try:
         model = AutoModelForImageTextToText.from_pretrained(name_or_path, **kwargs)
