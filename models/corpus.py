@@ -43,6 +43,21 @@ PROMPT_LINES = (
 
 SWAPS = ("1 swap 2", "1 swap 3", "2 swap 3")
 
+# Fixed phrases that become single tokens: the benchmark's boilerplate and the demonstrations' line
+# prefixes. A model with a few million parameters then spends its context and compute on what varies
+# (states and actions), which shortens a ten-swap shell prompt plus trace about threefold.
+PHRASES = tuple(line.strip() for line in PROMPT_LINES) + (
+    "Here are the moves played:",
+    "Start: ball under shell ",
+    ", ball under shell ",
+    ": ball under shell ",
+    "Move ",
+    " swap ",
+    "FINAL ANSWER: ",
+    "BOARD_AFTER_MOVE_",
+    "MOVE_",
+)
+
 
 def _random_game_lines(rng: random.Random, plies: int) -> list[str]:
     board = chess.Board()

@@ -26,7 +26,7 @@ from transformers.models.gemma3.image_processing_pil_gemma3 import Gemma3ImagePr
 from transformers.models.qwen2_vl.image_processing_pil_qwen2_vl import Qwen2VLImageProcessorPil
 from transformers.models.smolvlm.image_processing_pil_smolvlm import SmolVLMImageProcessorPil
 
-from models.corpus import build_corpus
+from models.corpus import PHRASES, build_corpus
 from models.processors import (
     Qwen2_5_VLImageOnlyProcessor,
     Qwen3VLImageOnlyProcessor,
@@ -318,7 +318,7 @@ def _stop_ids(tok) -> list[int]:
 def _write(folder: Path, family: str, size: str, seed: int) -> None:
     specials, named = _tokens(family)
     raw = train_tokenizer(build_corpus(seed=seed), specials)
-    tok = wrap_tokenizer(raw, named, chat_template(family))
+    tok = wrap_tokenizer(raw, named, chat_template(family), PHRASES)
     config, processor = _BUILDERS[family](tok, TEXT_SIZES[size], VISION_SIZES[size])
     torch.manual_seed(seed)
     model = AutoModelForImageTextToText.from_config(config)

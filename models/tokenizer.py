@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable
 
-from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
+from tokenizers import AddedToken, Tokenizer, decoders, models, pre_tokenizers, trainers
 from transformers import PreTrainedTokenizerFast
 
 PIECE_LETTERS = frozenset("pnbrqkPNBRQK")
@@ -58,11 +58,18 @@ def train_tokenizer(lines: Iterable[str], special_tokens: list[str], vocab_size:
     return _without_piece_merges(tokenizer, num_special=len(special_tokens))
 
 
-def wrap_tokenizer(tokenizer: Tokenizer, named_tokens: dict[str, str], chat_template: str) -> PreTrainedTokenizerFast:
-    """A transformers tokenizer; `named_tokens` maps attribute names (`eos_token`, `image_token`, ...) to tokens."""
-    return PreTrainedTokenizerFast(
+def wrap_tokenizer(
+    tokenizer: Tokenizer, named_tokens: dict[str, str], chat_template: str, phrases: Iterable[str] = ()
+) -> PreTrainedTokenizerFast:
+    """A transformers tokenizer; `named_tokens` maps attribute names (`eos_token`, `image_token`, ...) to tokens.
+
+    Each of `phrases` becomes one ordinary (non-special) token, matched before BPE and kept when decoding.
+    """
+    wrapped = PreTrainedTokenizerFast(
         tokenizer_object=tokenizer,
         chat_template=chat_template,
         clean_up_tokenization_spaces=False,
         **named_tokens,
     )
+    wrapped.add_tokens([AddedToken(p, normalized=False, special=False) for p in phrases])
+    return wrapped

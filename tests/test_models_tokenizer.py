@@ -42,3 +42,20 @@ def test_digits_and_board_squares_are_single_tokens(tokenizer):
 def test_vocabulary_is_small_but_merges_common_words(tokenizer):
     assert 400 < tokenizer.get_vocab_size() <= 1024
     assert "\u0120swap" in tokenizer.get_vocab() and "\u0120shell" in tokenizer.get_vocab()
+
+
+def test_benchmark_phrases_are_single_tokens_and_decode_verbatim(tokenizer):
+    from models.corpus import PHRASES, SHELL_INSTRUCTION
+    from models.tokenizer import wrap_tokenizer
+
+    wrapped = wrap_tokenizer(tokenizer, {"pad_token": "<pad>", "eos_token": "<eos>"}, "", PHRASES)
+    text = f"{SHELL_INSTRUCTION}\nThe initial state is: 2\nHere are the moves played:\n1 swap 3\n"
+    ids = wrapped(text, add_special_tokens=False)["input_ids"]
+    assert ids[0] == wrapped.convert_tokens_to_ids(SHELL_INSTRUCTION)
+    assert wrapped.decode(ids) == text
+    trace = "Start: ball under shell 2\nMove 1: 1 swap 3, ball under shell 2\nFINAL ANSWER: 2"
+    trace_ids = wrapped(trace, add_special_tokens=False)["input_ids"]
+    assert wrapped.decode(trace_ids) == trace
+    assert len(trace_ids) < len(tokenizer.encode(trace).ids) * 0.6
+    for line in LINES:
+        assert wrapped.decode(wrapped(line, add_special_tokens=False)["input_ids"]) == line
