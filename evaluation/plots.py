@@ -9,6 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib import ticker  # noqa: E402
 
 
 def _point(entry: dict) -> tuple[float, float, float]:
@@ -28,48 +29,64 @@ def _image_fraction(setting: dict) -> float:
     return {"text": 0.0, "image": 1.0}.get(setting["modality"], setting.get("image_fraction") or 0.0)
 
 
-def _plot(path: Path, title: str, xlabel: str, series: dict, log_x: bool = False) -> Path:
-    figure, axes = plt.subplots(figsize=(6, 4))
-    for label, points in sorted(series.items()):
+def _plot(path: Path, title: str, xlabel: str, series: dict, *, lengths_axis: bool) -> Path:
+    """One line per series (in the given order) with 95% error bars; the legend sits outside the axes."""
+    figure, axes = plt.subplots(figsize=(7.5, 4.2))
+    xs_all = set()
+    for label, points in series.items():
         points.sort()
         xs = [p[0] for p in points]
-        ys = [p[1][0] for p in points]
+        xs_all.update(xs)
         errors = [[p[1][1] for p in points], [p[1][2] for p in points]]
-        axes.errorbar(xs, ys, yerr=errors, marker="o", capsize=3, label=label)
-    if log_x:
+        axes.errorbar(xs, [p[1][0] for p in points], yerr=errors, marker="o", capsize=3, label=label)
+    if lengths_axis:  # lengths grow geometrically (1, 2, 5, 10, 20, 50, 100): log scale, ticks at the lengths run
         axes.set_xscale("log")
+        axes.set_xticks(sorted(xs_all))
+        axes.xaxis.set_major_formatter(ticker.ScalarFormatter())
+        axes.xaxis.set_minor_locator(ticker.NullLocator())
+    else:
+        axes.xaxis.set_major_formatter(ticker.PercentFormatter(xmax=1.0))
+    axes.yaxis.set_major_formatter(ticker.PercentFormatter(xmax=100))
     axes.set_title(title)
     axes.set_xlabel(xlabel)
-    axes.set_ylabel("accuracy (%), 95% interval")
+    axes.set_ylabel("accuracy (95% interval)")
     axes.set_ylim(0, 100)
     axes.grid(alpha=0.3)
-    axes.legend(fontsize=8)
+    axes.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
     return path
 
 
+def _modality_order(setting: dict) -> tuple:
+    return ({"text": 0, "mixed": 1, "image": 2}[setting["modality"]], setting.get("image_fraction") or 0.0)
+
+
 def write_plots(out_dir, config: dict, summary: dict) -> list[Path]:
     out_dir = Path(out_dir)
+    label = config.get("label") or config["model"]
     settings = {key: s for key, s in config["settings"].items() if key in summary}
     written = []
     domains = sorted({s["domain"] for s in settings.values()})
     for domain in domains:
-        mine = {key: s for key, s in settings.items() if s["domain"] == domain}
+        mine = sorted(((key, s) for key, s in settings.items() if s["domain"] == domain),
+                      key=lambda item: (_modality_order(item[1]), item[1]["style"], item[1]["num_actions"]))
         by_length = defaultdict(list)
-        for key, s in mine.items():
-            by_length[(_modality_label(s), s["style"])].append((s["num_actions"], _point(summary[key])))
-        if len({s["num_actions"] for s in mine.values()}) > 1:
-            series = {f"{modality}, {style}": pts for (modality, style), pts in by_length.items()}
+        for key, s in mine:
+            by_length[f"{_modality_label(s)}, {s['style']}"].append((s["num_actions"], _point(summary[key])))
+        if len({s["num_actions"] for _, s in mine}) > 1:
             path = out_dir / f"{domain}_accuracy_vs_actions.png"
-            written.append(_plot(path, f"{domain}: accuracy vs number of actions", "number of actions", series, True))
+            title = f"{label}: {domain} accuracy vs number of actions"
+            written.append(_plot(path, title, "number of actions", dict(by_length), lengths_axis=True))
         by_fraction = defaultdict(list)
-        for key, s in mine.items():
-            by_fraction[(s["style"], s["num_actions"])].append((_image_fraction(s), _point(summary[key])))
-        has_mixed = any(s["modality"] == "mixed" for s in mine.values())
+        for key, s in sorted(mine, key=lambda item: (item[1]["style"], item[1]["num_actions"])):
+            name = f"{s['style']}, {s['num_actions']} action{'s' if s['num_actions'] != 1 else ''}"
+            by_fraction[name].append((_image_fraction(s), _point(summary[key])))
+        has_mixed = any(s["modality"] == "mixed" for _, s in mine)
         if has_mixed and any(len({x for x, _ in pts}) > 1 for pts in by_fraction.values()):
-            series = {f"{style}, {length} actions": pts for (style, length), pts in by_fraction.items()}
             path = out_dir / f"{domain}_accuracy_vs_image_fraction.png"
-            written.append(_plot(path, f"{domain}: accuracy vs image fraction", "fraction of image actions", series))
+            title = f"{label}: {domain} accuracy vs image fraction"
+            written.append(_plot(path, title, "image actions (fraction of all actions)", dict(by_fraction),
+                                 lengths_axis=False))
     return written

@@ -106,11 +106,15 @@ def _chess_strong_table(ctx: ReportContext, num_actions: int) -> list[str]:
     rows = [["**BASELINE**"] + blank]
     rows.append(["Game start"] + [percent((ctx.baseline("chess", m, num_actions) or {}).get("game_start"), metric)
                                   for m in modalities for metric, _ in CHESS_STRONG])
+    if num_actions == 10:
+        rows.append(["Game start (published)"] + [published_percent(PUBLISHED_BASELINES.get(("chess", m)), metric)
+                                                  for m in modalities for metric, _ in CHESS_STRONG])
     for style in styles:
         rows.append([f"**{STYLE_TITLES[style]}**"] + blank)
         rows.append([ctx.label] + [percent(ctx.entry("chess", m, style, num_actions), metric)
                                    for m in modalities for metric, _ in CHESS_STRONG])
-        if any(ctx.published("chess", style, m, num_actions) for m in modalities):
+        if any(metric in (ctx.published("chess", style, m, num_actions) or {})
+               for m in modalities for metric, _ in CHESS_STRONG):  # some models have only Table 6.4 numbers
             rows.append([f"{ctx.published_name} (published)"]
                         + [published_percent(ctx.published("chess", style, m, num_actions), metric)
                            for m in modalities for metric, _ in CHESS_STRONG])
@@ -165,7 +169,7 @@ def render_report(config: dict, summary: dict) -> str:
         lines += [f"Published rows: the paper's numbers for {ctx.published_name} in the same setting (10 actions).", ""]
     lengths = sorted({s["num_actions"] for s in ctx.settings.values()})
     for num_actions in lengths:
-        lines += [f"## {num_actions} actions", ""]
+        lines += [f"## {num_actions} action{'' if num_actions == 1 else 's'}", ""]
         lines += _accuracy_table(ctx, "chess", num_actions, "Chess: per-square accuracy (Table 6.4 layout)")
         lines += _chess_strong_table(ctx, num_actions)
         lines += _accuracy_table(ctx, "shell", num_actions, "Shell game: accuracy (Table 6.6 layout)")

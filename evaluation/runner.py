@@ -6,6 +6,8 @@ import json
 import random
 from pathlib import Path
 
+import datasets
+
 from evaluation.perception import fallback_action_text, image_digest, parse_perceived_action, perception_summary
 from evaluation.responses import ResponseFileError, ResponseStore
 from evaluation.settings import FEW_SHOT_COUNT, PERCEPTION_MAX_NEW_TOKENS, Setting, default_max_new_tokens, file_stem
@@ -98,17 +100,40 @@ class RunData:
             self._index[key] = index
         return self._index[key]
 
+    def _stored_images(self, domain: str, split: str):
+        """The undecoded `image_actions` column of a dataset that stores images; None for lazy datasets."""
+        key = (domain, split, "stored")
+        if key not in self._datasets:
+            raw = self.dataset(domain, split, True).with_format(None)  # without the loader's rendering transform
+            has_images = "image_actions" in raw.column_names
+            # Arrow rows: the encoded images of one row without decoding any (nor copying the column).
+            self._datasets[key] = raw.select_columns(["image_actions"]).with_format("arrow") if has_images else None
+        return self._datasets[key]
+
     def with_images(self, row: dict, domain: str, split: str) -> dict:
-        """The row with its first len(actions) action images from the dataset."""
-        position = self.index_of(domain, split)[str(row["example_id"])]
-        images = self.dataset(domain, split, True)[position]["image_actions"]
-        return dict(row, image_actions=list(images[: len(row["actions"])]))
+        """The (truncated) row with the images of its actions only: official rows hold 100 actions, and
+        rendering or decoding all of them for a 10-action setting would cost ten times the work."""
+        from data_gen.loader import read_metadata
+        from data_gen.render import DEFAULT_IMAGE_SIZE, render_action
+
+        length = len(row["actions"])
+        stored = self._stored_images(domain, split)
+        if stored is None:
+            path = self.path_for(domain)
+            size = ((read_metadata(path) or {}) if path else {}).get("image_size") or DEFAULT_IMAGE_SIZE
+            images = [render_action(domain, action, size) for action in row["actions"]]
+        else:
+            position = self.index_of(domain, split)[str(row["example_id"])]
+            encoded = stored[position].column("image_actions")[0].values.slice(0, length).to_pylist()
+            decoder = datasets.Image()
+            images = [decoder.decode_example(value) for value in encoded]
+        return dict(row, image_actions=images)
 
     def fingerprints(self) -> dict:
         return {
             f"{domain}/{split}": getattr(dataset, "_fingerprint", None)
             for (domain, split, images), dataset in self._datasets.items()
-            if not images
+            if images is False
         }
 
 
