@@ -59,18 +59,20 @@ def _move_weights(board: chess.Board, legal: list[chess.Move], moved_to: set[int
     us = board.turn
     them_mask = board.occupied_co[not us]
     enemy_pawn_attacks = 0
+    pawn_attacks = chess.BB_PAWN_ATTACKS[not us]
     for sq in chess.scan_forward(board.pieces_mask(chess.PAWN, not us)):
-        enemy_pawn_attacks |= chess.BB_PAWN_ATTACKS[not us][sq]
+        enemy_pawn_attacks |= pawn_attacks[sq]
     back_rank = 0 if us == chess.WHITE else 7
     piece_type_at = board.piece_type_at
     weights = []
+    append = weights.append
     for move in legal:
         src, dst = move.from_square, move.to_square
         piece = piece_type_at(src)
         if piece == chess.KING and abs(src - dst) == 2:
-            weights.append(9.0)  # castling
+            append(9.0)  # castling
             continue
-        if them_mask & chess.BB_SQUARES[dst]:
+        if them_mask >> dst & 1:
             weight = 3.0 + 2.5 * _VALUE[piece_type_at(dst)] - 0.3 * _VALUE[piece]
         elif piece == chess.PAWN:
             if (src ^ dst) & 7:  # en passant
@@ -87,30 +89,84 @@ def _move_weights(board: chess.Board, legal: list[chess.Move], moved_to: set[int
             weight *= SAME_PIECE_FACTOR
         if (dst >> 3) == back_rank and piece != chess.ROOK:
             weight *= 0.3
-        if piece != chess.PAWN and enemy_pawn_attacks & chess.BB_SQUARES[dst]:
+        if piece != chess.PAWN and enemy_pawn_attacks >> dst & 1:
             weight *= 0.25
-        weights.append(weight)
+        append(weight)
     return weights
+
+
+# Positions a few plies from the start recur across games (the book, then popular replies), so their
+# FEN and weighted legal moves are memoised by the move path that reaches them; a pure cache that
+# never changes a game. Bounded so that a long run's memory stays small.
+MEMO_PLIES = 6
+CHOICE_MEMO_PLIES = 4  # legal-move lists are bigger than FENs: memoised for fewer plies
+MEMO_LIMIT = 100_000
+_fen_memo: dict[str, str] = {}
+_choice_memo: dict[str, tuple[list[chess.Move], list[float]]] = {}
+
+
+def _memo_fen(board: chess.Board, path: str | None) -> str:
+    if path is None:
+        return board.fen()
+    fen = _fen_memo.get(path)
+    if fen is None:
+        fen = board.fen()
+        if len(_fen_memo) < MEMO_LIMIT:
+            _fen_memo[path] = fen
+    return fen
+
+
+def _play(rng: random.Random, num_plies: int, board: chess.Board, start: int | None) -> list[str] | None:
+    """Play `num_plies` moves on the standard-position `board`; the FENs of the positions at plies
+    `start` to `num_plies` (none when `start` is None), or None if the game ended sooner.
+
+    Moves are chosen from the legal moves in python-chess's order, so a seed always gives the same game.
+    """
+    line = rng.choice(_BOOK)
+    book_plies = rng.randint(0, min(len(line), MAX_BOOK_PLIES))
+    fens: list[str] = []
+    moved_to: set[int] = set()
+    path: str | None = ""  # the UCI moves so far, while the position is shallow enough to memoise
+    for ply in range(num_plies):
+        if start is not None and ply >= start:
+            fens.append(_memo_fen(board, path))
+        if ply < book_plies:
+            move = line[ply]
+        else:
+            memo = path is not None and ply <= CHOICE_MEMO_PLIES
+            choice = _choice_memo.get(path) if memo else None
+            if choice is None:
+                legal = list(board.generate_legal_moves())
+                if not legal:
+                    return None
+                choice = (legal, _move_weights(board, legal, moved_to))
+                if memo and len(_choice_memo) < MEMO_LIMIT:
+                    _choice_memo[path] = choice
+            move = rng.choices(*choice)[0]
+        moved_to.discard(move.from_square)
+        moved_to.add(move.to_square)
+        board.push(move)
+        path = f"{path}{move.uci()} " if path is not None and ply < MEMO_PLIES else None
+    if start is not None:
+        fens.append(_memo_fen(board, path))
+    return fens
 
 
 def play_plausible_game(rng: random.Random, num_plies: int) -> list[chess.Move] | None:
     """`num_plies` legal moves from the standard position, or None if the game ended sooner."""
     board = chess.Board()
-    line = rng.choice(_BOOK)
-    book_plies = rng.randint(0, min(len(line), MAX_BOOK_PLIES))
-    moves: list[chess.Move] = []
-    moved_to: set[int] = set()
-    for ply in range(num_plies):
-        if ply < book_plies:
-            move = line[ply]
-        else:
-            legal = list(board.legal_moves)
-            if not legal:
-                return None
-            weights = _move_weights(board, legal, moved_to)
-            move = rng.choices(legal, weights)[0]
-        moved_to.discard(move.from_square)
-        moved_to.add(move.to_square)
-        board.push(move)
-        moves.append(move)
-    return moves
+    if _play(rng, num_plies, board, None) is None:
+        return None
+    return list(board.move_stack)
+
+
+def play_plausible_trajectory(rng: random.Random, start: int, num_actions: int) -> tuple[str, list[str], list[str]] | None:
+    """(initial FEN, UCI actions, states) of plies [start, start + num_actions) of one game, or None if it ended sooner.
+
+    Draws from `rng` exactly as `play_plausible_game(rng, start + num_actions)` does (the same game).
+    """
+    board = chess.Board()
+    states = _play(rng, start + num_actions, board, start)
+    if states is None:
+        return None
+    return states[0], [move.uci() for move in board.move_stack[start:]], states

@@ -7,10 +7,15 @@ from typing import Sequence
 import chess
 
 
-def replay(initial_fen: str, actions: Sequence[str]) -> list[str]:
-    """States after each move, from `initial_fen`; ValueError on an illegal or malformed move."""
-    board = chess.Board(initial_fen)
-    states = [board.fen()]
+def start_board(fen: str) -> chess.Board:
+    return chess.Board() if fen == chess.STARTING_FEN else chess.Board(fen)  # skip parsing the usual start
+
+
+def play_uci(board: chess.Board, actions: Sequence[str], on_push=None) -> chess.Board:
+    """Play `actions` on `board` (returned); ValueError on an illegal or malformed move.
+
+    `on_push(i, board)` is called after each move.
+    """
     for i, uci in enumerate(actions):
         try:
             move = chess.Move.from_uci(uci)
@@ -19,7 +24,16 @@ def replay(initial_fen: str, actions: Sequence[str]) -> list[str]:
         if not board.is_legal(move):
             raise ValueError(f"action {i} {uci!r} is illegal in {board.fen()}")
         board.push(move)
-        states.append(board.fen())
+        if on_push is not None:
+            on_push(i, board)
+    return board
+
+
+def replay(initial_fen: str, actions: Sequence[str]) -> list[str]:
+    """States after each move, from `initial_fen`; ValueError on an illegal or malformed move."""
+    board = start_board(initial_fen)
+    states = [board.fen()]
+    play_uci(board, actions, on_push=lambda i, b: states.append(b.fen()))
     return states
 
 
@@ -35,6 +49,9 @@ def trajectory_from_moves(board: chess.Board, moves: Sequence[chess.Move]) -> tu
 
 def per_square_agreement(fen_a: str, fen_b: str) -> float:
     """Fraction of the 64 squares holding the same piece (or both empty) in two positions."""
-    a, b = chess.Board(fen_a), chess.Board(fen_b)
-    same = sum(a.piece_at(sq) == b.piece_at(sq) for sq in chess.SQUARES)
-    return same / 64
+    a, b = chess.BaseBoard(fen_a.split(" ", 1)[0]), chess.BaseBoard(fen_b.split(" ", 1)[0])
+    differ = a.occupied_co[chess.WHITE] ^ b.occupied_co[chess.WHITE]  # a square differs in colour or piece type
+    for piece_type in chess.PIECE_TYPES:
+        differ |= a.pieces_mask(piece_type, chess.WHITE) ^ b.pieces_mask(piece_type, chess.WHITE)
+        differ |= a.pieces_mask(piece_type, chess.BLACK) ^ b.pieces_mask(piece_type, chess.BLACK)
+    return (64 - chess.popcount(differ)) / 64

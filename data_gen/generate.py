@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import itertools
 import json
 import multiprocessing
@@ -21,9 +23,9 @@ from data_gen.content_hash import dataset_content_hash
 from data_gen.errors import DataGenError
 from data_gen.loader import METADATA_FILE
 from data_gen.pgn_source import PgnCounts, check_pgn_path
-from data_gen.render import encode_png, render_action
+from data_gen.render import encoded_action
 from data_gen.schema import MAX_ACTIONS, SPLITS, check_domain, features_for
-from data_gen.sources import make_chunk, pgn_trajectories
+from data_gen.sources import gc_paused, iter_candidates, make_chunk, pgn_trajectories
 
 PUBLISHED_SIZES = {
     "chess": {"train": 99_000, "validation": 3_000, "test": 3_000},
@@ -31,6 +33,7 @@ PUBLISHED_SIZES = {
 }
 IMAGE_MODES = ("lazy", "embed")
 _CHUNK = 1_000
+_EXTRA_CHUNK = 200
 # A random source that keeps producing repeats gives up after this many draws per row asked for.
 _DRAWS_PER_ROW = 50
 
@@ -67,18 +70,29 @@ def _check_args(domain, sizes, num_actions, images, image_size, pgn, start_ply, 
         check_pgn_path(pgn)
 
 
-def _random_candidates(domain, seed, num_actions, start_ply, num_proc, max_draws) -> Iterator[tuple | None]:
-    tasks = ((domain, seed, b, b + _CHUNK, num_actions, start_ply) for b in range(0, max_draws, _CHUNK))
+def _random_candidates(domain, seed, num_actions, start_ply, num_proc, total, max_draws) -> Iterator[tuple | None]:
+    """Candidates in index order. Workers first get exactly the `total` draws that a duplicate-free run
+    needs, then small batches only while the caller still asks for more (to replace duplicates)."""
+    args = (num_actions, start_ply)
     if num_proc == 1:
-        for task in tasks:
-            yield from make_chunk(task)
+        yield from iter_candidates(domain, seed, 0, max_draws, *args)
         return
+
+    def tasks(begin: int, end: int, step: int) -> list[tuple]:
+        return [(domain, seed, b, min(b + step, end), *args) for b in range(begin, end, step)]
+
     with multiprocessing.get_context("fork").Pool(num_proc) as pool:
-        for chunk in pool.imap(make_chunk, tasks):
-            yield from chunk
+        pending = collections.deque(pool.apply_async(make_chunk, (t,)) for t in tasks(0, min(total, max_draws), _CHUNK))
+        drawn = min(total, max_draws)
+        while pending:
+            yield from pending.popleft().get()
+            if not pending and drawn < max_draws:
+                end = min(drawn + num_proc * _EXTRA_CHUNK, max_draws)
+                pending.extend(pool.apply_async(make_chunk, (t,)) for t in tasks(drawn, end, _EXTRA_CHUNK))
+                drawn = end
 
 
-def _collect(candidates, sizes: dict) -> tuple[dict, int]:
+def _collect(candidates, sizes: dict) -> tuple[dict, int, set]:
     """First unique trajectories, in order, to train then validation then test (so splits are disjoint)."""
     total = sum(sizes.values())
     order = [s for s in SPLITS for _ in range(sizes[s])]
@@ -96,12 +110,12 @@ def _collect(candidates, sizes: dict) -> tuple[dict, int]:
         seen.add(key)
         taken[order[count]].append(item)
         count += 1
-    return taken, duplicates
+    return taken, duplicates, seen
 
 
 def _embed_chunk(task: tuple) -> list[list[dict]]:
     domain, size, action_lists = task
-    return [[{"bytes": encode_png(render_action(domain, a, size)), "path": None} for a in acts] for acts in action_lists]
+    return [[{"bytes": encoded_action(domain, a, size), "path": None} for a in acts] for acts in action_lists]
 
 
 def _embed_images(domain, size, action_lists, num_proc) -> list[list[dict]]:
@@ -124,7 +138,11 @@ def _build_split(domain, split, items, images, image_size, num_proc) -> datasets
         columns["image_actions"] = _embed_images(domain, image_size, columns["actions"], num_proc)
     columns["states"] = [it[2] for it in items]
     columns["final_state"] = [it[2][-1] for it in items]
-    return datasets.Dataset.from_dict(columns, features=features_for(domain, images == "embed"))
+    features = features_for(domain, images == "embed")
+    # Whole columns to Arrow at once, in the stored types (from_dict then only checks them, per column).
+    schema = features.arrow_schema
+    arrays = {name: pa.array(values, type=schema.field(name).type) for name, values in columns.items()}
+    return datasets.Dataset.from_dict(arrays, features=features)
 
 
 def _baseline(domain: str, test_items: list) -> dict:
@@ -195,39 +213,40 @@ def generate_dataset(domain: str, out: str | os.PathLike, *, train: int | None =
     if num_proc is None:
         num_proc = 1 if total * num_actions < 20_000 else min(os.cpu_count() or 1, 8)
 
-    counts = PgnCounts() if pgn else None
-    if pgn:
-        candidates = pgn_trajectories(pgn, seed, num_actions, start_ply, counts)
-    else:
-        max_draws = max(10 * _CHUNK, _DRAWS_PER_ROW * total)
-        candidates = _random_candidates(domain, seed, num_actions, start_ply, num_proc, max_draws)
-    taken, duplicates = _collect(candidates, sizes)
-    found = sum(len(v) for v in taken.values())
-    if found < total:
-        where = f"the PGN file has only {found} usable games" if pgn else f"only {found} were found"
-        raise DataGenError(f"asked for {total} unique trajectories of {num_actions} actions, but {where}")
+    with gc_paused():
+        counts = PgnCounts() if pgn else None
+        if pgn:
+            candidates = pgn_trajectories(pgn, seed, num_actions, start_ply, counts)
+        else:
+            max_draws = max(10 * _CHUNK, _DRAWS_PER_ROW * total)
+            candidates = _random_candidates(domain, seed, num_actions, start_ply, num_proc, total, max_draws)
+        with contextlib.closing(candidates):  # stops the workers (and closes the PGN file) once enough are taken
+            taken, duplicates, seen = _collect(candidates, sizes)
+        found = sum(len(v) for v in taken.values())
+        if len(seen) != found:
+            raise AssertionError("splits are not disjoint and duplicate-free")  # _collect guarantees this
+        if found < total:
+            where = f"the PGN file has only {found} usable games" if pgn else f"only {found} were found"
+            raise DataGenError(f"asked for {total} unique trajectories of {num_actions} actions, but {where}")
 
-    splits = {s: _build_split(domain, s, taken[s], images, image_size, num_proc) for s in SPLITS}
-    dataset_dict = datasets.DatasetDict(splits)
-    keys = {s: {(it[0], tuple(it[1])) for it in taken[s]} for s in SPLITS}
-    if any(len(keys[s]) != len(taken[s]) for s in SPLITS) or len(set().union(*keys.values())) != total:
-        raise AssertionError("splits are not disjoint and duplicate-free")  # _collect guarantees this
-    summary = {
-        "domain": domain,
-        "rows": {s: len(ds) for s, ds in splits.items()},
-        "unique_prefixes": {s: len(keys[s]) for s in SPLITS},
-        "num_actions": num_actions,
-        "duplicates_skipped": duplicates,
-        "baseline_test": _baseline(domain, taken["test"]),
-        "source": "pgn" if pgn else ("builtin" if domain == "chess" else "random-swaps"),
-        "content_hash": dataset_content_hash(dataset_dict),
-    }
-    if counts is not None:
-        summary["pgn_games"] = {"read": counts.read, "malformed": counts.malformed, "too_short": counts.too_short}
-    metadata = {"format": "met-grpo-data-gen/1", "domain": domain, "images": images, "image_size": image_size,
-                "num_actions": num_actions, "seed": seed, "start_ply": start_ply,
-                "pgn": os.path.basename(pgn) if pgn else None, **{k: summary[k] for k in ("rows", "source", "content_hash")}}
-    _write_atomically(dataset_dict, out, metadata, overwrite)
+        splits = {s: _build_split(domain, s, taken[s], images, image_size, num_proc) for s in SPLITS}
+        dataset_dict = datasets.DatasetDict(splits)
+        summary = {
+            "domain": domain,
+            "rows": {s: len(ds) for s, ds in splits.items()},
+            "unique_prefixes": {s: len(taken[s]) for s in SPLITS},  # each taken trajectory is new (_collect)
+            "num_actions": num_actions,
+            "duplicates_skipped": duplicates,
+            "baseline_test": _baseline(domain, taken["test"]),
+            "source": "pgn" if pgn else ("builtin" if domain == "chess" else "random-swaps"),
+            "content_hash": dataset_content_hash(dataset_dict),
+        }
+        if counts is not None:
+            summary["pgn_games"] = {"read": counts.read, "malformed": counts.malformed, "too_short": counts.too_short}
+        metadata = {"format": "met-grpo-data-gen/1", "domain": domain, "images": images, "image_size": image_size,
+                    "num_actions": num_actions, "seed": seed, "start_ply": start_ply,
+                    "pgn": os.path.basename(pgn) if pgn else None, **{k: summary[k] for k in ("rows", "source", "content_hash")}}
+        _write_atomically(dataset_dict, out, metadata, overwrite)
     summary["seconds"] = round(time.perf_counter() - started, 2)
     summary["out"] = str(out)
     return summary

@@ -144,6 +144,12 @@ def render_action(domain: str, action: str, size: int = DEFAULT_IMAGE_SIZE) -> I
     return render_chess_move(action, size) if domain == "chess" else render_shell_swap(action, size)
 
 
+@lru_cache(maxsize=8192)
+def encoded_action(domain: str, action: str, size: int = DEFAULT_IMAGE_SIZE) -> bytes:
+    """PNG bytes of `render_action` (cached: encoding costs several times the drawing, and actions repeat)."""
+    return encode_png(render_action(domain, action, size))
+
+
 def encode_png(image: Image.Image) -> bytes:
     """PNG bytes for embedding (fast compression: the images are flat colours)."""
     buffer = io.BytesIO()

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import random
 from typing import Iterator
 
-import chess
-
 from data_gen import shell
-from data_gen.builtin_games import play_plausible_game
+from data_gen.builtin_games import play_plausible_trajectory
 from data_gen.chess_games import trajectory_from_moves
 from data_gen.pgn_source import PgnCounts, iter_games
-from data_gen.verify import verify_row
+from data_gen.verify import check_generated
 
 MAX_BUILTIN_START_PLY = 40
 _BUILTIN_ATTEMPTS = 20
@@ -25,20 +25,14 @@ def row_rng(seed: int, domain: str, index: int) -> random.Random:
 def _builtin_chess(rng: random.Random, num_actions: int, start_ply) -> tuple | None:
     for _ in range(_BUILTIN_ATTEMPTS):
         start = rng.randint(0, MAX_BUILTIN_START_PLY) if start_ply == "random" else start_ply
-        moves = play_plausible_game(rng, start + num_actions)
-        if moves is None:
-            continue
-        board = chess.Board()
-        for move in moves[:start]:
-            board.push(move)
-        return trajectory_from_moves(board, moves[start:])
+        item = play_plausible_trajectory(rng, start, num_actions)
+        if item is not None:
+            return item
     return None
 
 
-def make_chunk(task: tuple) -> list[tuple | None]:
-    """Trajectories for indices [begin, end) of a random source, each verified (runs in worker processes)."""
-    domain, seed, begin, end, num_actions, start_ply = task
-    out = []
+def iter_candidates(domain: str, seed: int, begin: int, end: int, num_actions: int, start_ply) -> Iterator[tuple | None]:
+    """Trajectories for indices [begin, end) of a random source, each checked; None where a game ended too soon."""
     for index in range(begin, end):
         rng = row_rng(seed, domain, index)
         if domain == "shell":
@@ -46,10 +40,27 @@ def make_chunk(task: tuple) -> list[tuple | None]:
         else:
             item = _builtin_chess(rng, num_actions, start_ply)
         if item is not None:
-            verify_row({"example_id": f"candidate-{index}", "initial_state": item[0], "actions": item[1],
-                        "states": item[2], "final_state": item[2][-1]}, domain)
-        out.append(item)
-    return out
+            check_generated(item, domain, f"candidate-{index}")
+        yield item
+
+
+@contextlib.contextmanager
+def gc_paused():
+    """Pause the cyclic garbage collector: generation makes millions of short-lived objects and no
+    cycles, and the collector's passes over the growing list of rows would cost more than the work."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def make_chunk(task: tuple) -> list[tuple | None]:
+    """`iter_candidates(*task)` as a list (runs in worker processes)."""
+    with gc_paused():
+        return list(iter_candidates(*task))
 
 
 def pgn_trajectories(path: str, seed: int, num_actions: int, start_ply, counts: PgnCounts) -> Iterator[tuple]:
@@ -63,6 +74,5 @@ def pgn_trajectories(path: str, seed: int, num_actions: int, start_ply, counts: 
         for move in moves[:start]:
             board.push(move)
         item = trajectory_from_moves(board, moves[start:start + num_actions])
-        verify_row({"example_id": f"game-{counts.read}", "initial_state": item[0], "actions": item[1],
-                    "states": item[2], "final_state": item[2][-1]}, "chess")
+        check_generated(item, "chess", f"game-{counts.read}")
         yield item

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Iterable
 
-from data_gen.chess_games import replay
+from data_gen.chess_games import play_uci, replay, start_board
 from data_gen.errors import VerificationError
 from data_gen.shell import apply_swap
 
@@ -38,6 +38,37 @@ def verify_row(row: dict, domain: str) -> None:
                 raise VerificationError(f"row {rid}: {exc}") from None
             if states[i + 1] != want:
                 raise VerificationError(f"row {rid}: state {i + 1} is {states[i + 1]!r}, swap rule gives {want!r}")
+
+
+def check_generated(item: tuple, domain: str, rid: str) -> None:
+    """The check generation runs on each (initial_state, actions, states) before writing, cheaper than verify_row.
+
+    Chess: one replay with python-chess (every move legal in turn), each state's side to move and move
+    counters, and the final FEN exactly. The states come from python-chess's own FEN of the generating
+    board, so this catches misaligned or wrong trajectories without a second FEN per ply.
+    """
+    initial, actions, states = item
+    if domain != "chess":
+        verify_row({"example_id": rid, "initial_state": initial, "actions": actions, "states": states,
+                    "final_state": states[-1]}, domain)
+        return
+    if len(states) != len(actions) + 1 or states[0] != initial:
+        raise VerificationError(f"row {rid}: {len(actions)} actions, {len(states)} states, initial state mismatch")
+    try:
+        board = play_uci(start_board(initial), actions, on_push=lambda i, b: _check_counters(rid, i, b, states[i + 1]))
+    except VerificationError:
+        raise
+    except ValueError as exc:  # an illegal or malformed move, or a bad initial FEN
+        raise VerificationError(f"row {rid}: {exc}") from None
+    if board.fen() != states[-1]:
+        raise VerificationError(f"row {rid}: final state is {states[-1]!r}, replay gives {board.fen()!r}")
+
+
+def _check_counters(rid: str, i: int, board, state: str) -> None:
+    fields = state.split(" ")
+    if len(fields) != 6 or fields[1] != ("w" if board.turn else "b") or fields[4] != str(board.halfmove_clock) \
+            or fields[5] != str(board.fullmove_number):
+        raise VerificationError(f"row {rid}: state {i + 1} {state!r} does not follow action {i}")
 
 
 def verify_images(row: dict) -> None:

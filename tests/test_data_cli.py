@@ -14,14 +14,15 @@ def _run(*args, env=None):
                           env=env or ENV, timeout=120)
 
 
-def test_generate_prints_a_summary_then_verify_passes(tmp_path):
+def test_generate_prints_a_summary_then_verify_passes(tmp_path, capsys):
     out = tmp_path / "shell"
-    result = _run("--domain", "shell", "--out", str(out), "--train", "20", "--validation", "5", "--test", "30",
-                  "--num-actions", "6", "--images", "embed", "--image-size", "96")
-    assert result.returncode == 0, result.stderr
-    assert "rows: train 20, validation 5, test 30" in result.stdout
-    assert "test baseline random: 33.3%" in result.stdout and "content hash:" in result.stdout
-    check = _run("verify", str(out))
+    code = main(["--domain", "shell", "--out", str(out), "--train", "20", "--validation", "5", "--test", "30",
+                 "--num-actions", "6", "--images", "embed", "--image-size", "96"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "rows: train 20, validation 5, test 30" in captured.out
+    assert "test baseline random: 33.3%" in captured.out and "content hash:" in captured.out
+    check = _run("verify", str(out))  # the one run through `python -m data_gen` itself
     assert check.returncode == 0, check.stderr
     assert "test: 30 rows ok" in check.stdout
 

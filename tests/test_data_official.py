@@ -1,7 +1,3 @@
-import os
-import subprocess
-import sys
-
 import datasets
 import pytest
 
@@ -50,12 +46,16 @@ def test_hub_ids_and_pinned_revisions():
     assert REVISIONS["chess"].startswith("904aa580") and REVISIONS["shell"].startswith("69dc45b9")
 
 
-def test_offline_without_cache_is_one_clear_error(tmp_path):
-    code = ("from data_gen.loader import load_split\nfrom data_gen.errors import DataGenError\n"
-            "try:\n    load_split('shell')\nexcept DataGenError as e:\n    print(e)\n")
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "HF_HOME": str(tmp_path / "hf")}
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
-    lines = result.stdout.strip().splitlines()
+def test_offline_without_cache_is_one_clear_error(tmp_path, monkeypatch):
+    import huggingface_hub.constants
+
+    for module in (datasets.config, huggingface_hub.constants):  # offline, with empty caches
+        monkeypatch.setattr(module, "HF_HUB_OFFLINE", True)
+        monkeypatch.setattr(module, "HF_HUB_CACHE", str(tmp_path / "hub"), raising=False)
+    monkeypatch.setattr(datasets.config, "HF_DATASETS_CACHE", str(tmp_path / "datasets"))
+    with pytest.raises(DataGenError) as error:
+        load_split("shell")
+    lines = str(error.value).splitlines()
     assert len(lines) == 1 and "vanyacohen/MET-Bench-Shell@69dc45b9" in lines[0] and "HF_HUB_OFFLINE" in lines[0]
 
 

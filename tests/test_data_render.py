@@ -5,12 +5,17 @@ from data_gen import render
 from data_gen.render import render_chess_move, render_shell_swap, shell_label_box, square_box
 
 
+def _counts(image, box):
+    crop = image.crop(box)
+    return crop.getcolors(crop.width * crop.height)  # never more colours than pixels
+
+
 def _colours(image, box):
-    return {colour for _, colour in image.crop(box).getcolors(1 << 20)}
+    return {colour for _, colour in _counts(image, box)}
 
 
 def _dominant(image, box):
-    return max(image.crop(box).getcolors(1 << 20))[1]
+    return max(_counts(image, box))[1]
 
 
 @pytest.mark.parametrize("uci", ["e2e4", "g1f3", "a7a8q", "h8a1", "b1c3", "e1g1"])
