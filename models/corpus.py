@@ -6,6 +6,8 @@ import random
 
 import chess
 
+from data_gen.prompts import PERCEPTION_TEXTS
+
 CHESS_INSTRUCTION = "You are a helpful assistant that tracks chess moves in a game and produces the final FEN."
 SHELL_INSTRUCTION = (
     "The shell game is a classic game where a ball is hidden under one of three shells. You are a helpful "
@@ -46,7 +48,15 @@ SWAPS = ("1 swap 2", "1 swap 3", "2 swap 3")
 # Fixed phrases that become single tokens: the benchmark's boilerplate and the demonstrations' line
 # prefixes. A model with a few million parameters then spends its context and compute on what varies
 # (states and actions), which shortens a ten-swap shell prompt plus trace about threefold.
-PHRASES = tuple(line.strip() for line in PROMPT_LINES) + (
+def _phrases(line: str) -> tuple[str, ...]:
+    # A perception prompt has its image between two text parts, so each part is a phrase of its own.
+    for before, after in PERCEPTION_TEXTS.values():
+        if line == f"{before.strip()} {after.strip()}":
+            return before.strip(), after.strip()
+    return (line.strip(),)
+
+
+PHRASES = tuple(phrase for line in PROMPT_LINES for phrase in _phrases(line)) + (
     "Here are the moves played:",
     "Start: ball under shell ",
     ", ball under shell ",

@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 import torch
+from huggingface_hub.utils import httpx
 from transformers import AutoConfig, AutoModelForImageTextToText, AutoProcessor, BitsAndBytesConfig
 from transformers.utils import is_torchvision_available
 
@@ -23,6 +24,9 @@ DEFAULT_MODEL = "google/gemma-3-4b-it"
 EAGER_BY_DEFAULT = frozenset({"gemma3"})
 # Module names of the vision side across the supported families (Gemma 3, Qwen-VL, SmolVLM/Idefics3).
 VISION_MODULES = ("vision_tower", "multi_modal_projector", "visual", "vision_model", "connector")
+# What the hub client can raise when it cannot fetch: transformers turns most of it into OSError, but some network
+# failures (a connection dropped mid-download, a proxy error) come through as the HTTP client's own errors.
+HUB_ERRORS = (OSError, httpx.HTTPError)
 DTYPES = {"auto": "auto", "bfloat16": torch.bfloat16, "float16": torch.float16, "float32": torch.float32}
 
 
@@ -32,7 +36,13 @@ def _offline() -> bool:
 
 def _not_available(name_or_path: str, error: Exception) -> ModelNotAvailableError:
     if Path(name_or_path).exists():
-        return ModelNotAvailableError(f"{name_or_path} is not a loadable model folder (no readable config.json)")
+        if "trust_remote_code" in str(error):
+            return ModelNotAvailableError(
+                f"{name_or_path} needs its own code to load: pass trust_remote_code=True only if you trust it"
+            )
+        lines = str(error).strip().splitlines()
+        reason = lines[0][:200] if lines else type(error).__name__
+        return ModelNotAvailableError(f"{name_or_path} is not a loadable model folder: {reason}")
     text = str(error).lower()
     if "gated" in text or "401" in text or "403" in text:
         return ModelNotAvailableError(
@@ -69,7 +79,7 @@ def load_config(name_or_path: str, *, revision: str | None = None, trust_remote_
     """The model config, or ModelNotAvailableError with a one-line way out."""
     try:
         return AutoConfig.from_pretrained(name_or_path, revision=revision, trust_remote_code=trust_remote_code)
-    except (OSError, ValueError) as error:
+    except (*HUB_ERRORS, ValueError) as error:
         raise _not_available(name_or_path, error) from None
 
 
@@ -83,7 +93,7 @@ def load_processor(name_or_path: str, *, model_type: str | None = None, revision
         if model_type in IMAGE_ONLY_PROCESSORS and not is_torchvision_available():
             return IMAGE_ONLY_PROCESSORS[model_type].from_pretrained(name_or_path, revision=revision)
         return AutoProcessor.from_pretrained(name_or_path, revision=revision, trust_remote_code=trust_remote_code)
-    except OSError as error:
+    except HUB_ERRORS as error:
         raise _not_available(name_or_path, error) from None
 
 
@@ -127,7 +137,7 @@ def load_model_and_processor(
         )
     try:
         model = AutoModelForImageTextToText.from_pretrained(name_or_path, **kwargs)
-    except OSError as error:
+    except HUB_ERRORS as error:
         raise _not_available(name_or_path, error) from None
     processor = load_processor(
         name_or_path, model_type=config.model_type, revision=revision, trust_remote_code=trust_remote_code

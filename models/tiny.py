@@ -61,7 +61,7 @@ class VisionSize:
 
 TEXT_SIZES = {
     "test": TextSize(hidden=128, layers=2, heads=4, kv_heads=2, intermediate=384),
-    "demo": TextSize(hidden=192, layers=4, heads=4, kv_heads=2, intermediate=768),
+    "demo": TextSize(hidden=128, layers=4, heads=4, kv_heads=2, intermediate=512),
 }
 VISION_SIZES = {
     "test": VisionSize(hidden=32, layers=1, heads=2, intermediate=64),
@@ -336,15 +336,23 @@ def _write(folder: Path, family: str, size: str, seed: int) -> None:
 def build_tiny_model(out_dir: str | os.PathLike, family: str = "gemma3", size: str = "test", seed: int = 0) -> Path:
     """Build (or reuse) a tiny random-weight VLM of `family` in `out_dir` and return the folder.
 
-    A folder is reused only when its completion marker, written last, is present; otherwise it is rebuilt in a
-    temporary sibling folder and moved into place, so an interrupted build never leaves a folder that looks done.
+    A folder is reused only when its completion marker, written last, is present (ValueError when it names another
+    family or size); otherwise it is rebuilt in a temporary sibling folder and moved into place, so an interrupted
+    build never leaves a folder that looks done.
     """
     if family not in FAMILIES:
         raise ValueError(f"unknown family {family!r}; choose one of {', '.join(FAMILIES)}")
     if size not in SIZES:
         raise ValueError(f"unknown size {size!r}; choose one of {', '.join(SIZES)}")
     folder = Path(out_dir)
-    if (folder / COMPLETE_MARKER).is_file():
+    marker = folder / COMPLETE_MARKER
+    if marker.is_file():
+        built = marker.read_text().split()[:2]
+        if built != [family, size]:  # the seed may differ: a folder is reused whatever seed built it
+            raise ValueError(
+                f"{folder} already holds a tiny {' '.join(built) or 'unknown'} model, not {family} {size}: "
+                "pass another folder or remove this one"
+            )
         return folder
     folder.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))

@@ -6,6 +6,7 @@ malformed or unparseable answer or target gives 0.0.
 """
 
 from collections.abc import Mapping
+from itertools import islice
 
 from .fen import fen_squares, matching_squares
 from .parsing import parse_chess_answer, parse_shell_answer
@@ -17,7 +18,7 @@ def _column(values, n: int) -> list:
     if values is None or isinstance(values, (str, bytes, Mapping)):
         return [values] * n
     try:
-        values = list(values)[:n]
+        values = list(islice(values, n))  # a column longer than the batch is not read past it
     except TypeError:
         return [values] * n
     return values + [None] * (n - len(values))

@@ -50,3 +50,48 @@ def test_qwen_processor_loads_without_a_video_processor(tiny_model_factory):
     _, processor = load_model_and_processor(str(tiny_model_factory("qwen2_5_vl")))
     assert not hasattr(processor, "video_processor")
     assert type(processor).__name__ == "Qwen2_5_VLImageOnlyProcessor"
+
+
+@pytest.fixture
+def online_without_network(monkeypatch, tmp_path):
+    """Online mode whose every hub download fails the way a dropped connection does."""
+    import transformers.utils.hub
+    from huggingface_hub.utils import httpx
+
+    monkeypatch.delenv("HF_HUB_OFFLINE", raising=False)
+    monkeypatch.setattr(huggingface_hub.constants, "HF_HUB_OFFLINE", False)
+
+    def refuse(*args, **kwargs):
+        raise httpx.ConnectError("[Errno 111] Connection refused")
+
+    monkeypatch.setattr(transformers.utils.hub, "hf_hub_download", refuse)
+    monkeypatch.setattr(transformers.utils.hub, "snapshot_download", refuse)
+
+
+def test_connection_error_online_is_one_line(online_without_network):
+    with pytest.raises(ModelNotAvailableError) as info:
+        load_model_and_processor("nobody-here/no-such-vlm")
+    message = str(info.value)
+    assert "\n" not in message
+    assert "no-such-vlm" in message and "no network" in message and "local path" in message
+    assert info.value.__cause__ is None and info.value.__suppress_context__
+
+
+def test_remote_code_is_not_run_unless_asked(offline, tmp_path):
+    import inspect
+    import json
+
+    from models.loading import load_config, load_processor
+
+    for function in (load_model_and_processor, load_config, load_processor):
+        assert inspect.signature(function).parameters["trust_remote_code"].default is False
+    folder = tmp_path / "custom"
+    folder.mkdir()
+    ran = tmp_path / "remote-code-ran"
+    (folder / "configuration_custom.py").write_text(f"open({str(ran)!r}, 'w').close()\n")
+    (folder / "config.json").write_text(json.dumps(
+        {"model_type": "custom-vlm", "auto_map": {"AutoConfig": "configuration_custom.CustomConfig"}}))
+    with pytest.raises(ModelNotAvailableError) as info:
+        load_model_and_processor(str(folder))
+    assert "\n" not in str(info.value) and "trust_remote_code" in str(info.value)
+    assert not ran.exists()

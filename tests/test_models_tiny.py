@@ -127,3 +127,12 @@ def test_bad_family_or_size_is_rejected_before_writing(tmp_path, kwargs, message
     with pytest.raises(ValueError, match=message):
         build_tiny_model(tmp_path / "m", **kwargs)
     assert not (tmp_path / "m").exists()
+
+
+def test_a_folder_of_another_family_or_size_is_not_reused(tiny_gemma3_dir):
+    marker = (tiny_gemma3_dir / COMPLETE_MARKER).read_text()
+    for kwargs in ({"family": "smolvlm"}, {"size": "demo"}):
+        with pytest.raises(ValueError, match="already holds a tiny gemma3 test model"):
+            build_tiny_model(tiny_gemma3_dir, **kwargs)
+    assert build_tiny_model(tiny_gemma3_dir, seed=7) == tiny_gemma3_dir  # another seed reuses it
+    assert (tiny_gemma3_dir / COMPLETE_MARKER).read_text() == marker

@@ -59,3 +59,34 @@ def test_benchmark_phrases_are_single_tokens_and_decode_verbatim(tokenizer):
     assert len(trace_ids) < len(tokenizer.encode(trace).ids) * 0.6
     for line in LINES:
         assert wrapped.decode(wrapped(line, add_special_tokens=False)["input_ids"]) == line
+
+
+@pytest.mark.parametrize("domain", ["chess", "shell"])
+def test_perception_prompt_parts_are_single_phrase_tokens(tokenizer, domain):
+    from PIL import Image
+
+    from data_gen.prompts import build_perception_prompt
+    from models.corpus import PHRASES
+    from models.tokenizer import wrap_tokenizer
+
+    wrapped = wrap_tokenizer(tokenizer, {"pad_token": "<pad>", "eos_token": "<eos>"}, "", PHRASES)
+    prompt = build_perception_prompt(domain, Image.new("RGB", (8, 8)))
+    texts = [part["text"] for part in prompt["prompt"][0]["content"] if part["type"] == "text"]
+    assert len(texts) == 2
+    for text in texts:
+        ids = wrapped(text, add_special_tokens=False)["input_ids"]
+        assert wrapped.convert_tokens_to_ids(text.strip()) in ids
+        assert len(ids) <= 2 and wrapped.decode(ids) == text
+
+
+def test_every_prompt_phrase_occurs_in_a_benchmark_prompt():
+    from data_gen.prompts import FINAL_QUESTIONS, IMAGE_CAPTIONS, INSTRUCTIONS, PERCEPTION_TEXTS
+    from models.corpus import PHRASES, PROMPT_LINES, _phrases
+
+    prompt_texts = [*INSTRUCTIONS.values(), *FINAL_QUESTIONS.values(), *IMAGE_CAPTIONS.values(),
+                    *(part for parts in PERCEPTION_TEXTS.values() for part in parts),
+                    "The initial state is: 2\nHere are the moves played:\n"]
+    from_prompts = [phrase for line in PROMPT_LINES for phrase in _phrases(line)]
+    assert set(from_prompts) <= set(PHRASES)
+    missing = [p for p in from_prompts if p != "You are a helpful assistant." and not any(p in t for t in prompt_texts)]
+    assert missing == []

@@ -293,3 +293,31 @@ def test_rows_without_images_are_drawn_on_demand():
     prompt = build_prompt(row, "shell", modality="image")
     assert len(prompt["images"]) == 2
     assert prompt["images"][0].tobytes() == render.render_shell_swap(row["actions"][0]).tobytes()
+
+
+def test_mixed_few_shot_masks_each_turn_by_its_own_row():
+    shots = [shell_row(8, example_id=f"train-{i}") for i in range(FEW_SHOT_COUNT)]
+    row = shell_row(8, example_id="test-3")
+    prompt = build_prompt(row, "shell", style="few-shot", modality="mixed", image_fraction=0.5, few_shot_rows=shots)
+    for turn, source in zip(prompt["prompt"][::2], shots + [row]):
+        mask = image_mask(source["example_id"], 8, "mixed", 0.5)
+        assert [p["type"] for p in turn["content"] if p["type"] == "image"] == ["image"] * sum(mask)
+        assert "".join(p["text"] for p in turn["content"] if p["type"] == "text").count(SHELL_CAPTION) == sum(mask)
+    expected = [img for source in shots + [row]
+                for img, shown in zip(source["image_actions"], image_mask(source["example_id"], 8, "mixed", 0.5))
+                if shown]
+    assert prompt["images"] == expected
+    masks = {tuple(image_mask(s["example_id"], 8, "mixed", 0.5)) for s in shots + [row]}
+    assert len(masks) > 1  # the rows do not share one mask
+
+
+def test_few_shot_prompt_shows_the_examples_answers_but_not_the_rows():
+    shots = [shell_row(3, example_id=f"train-{i}", start=1 + i % 3) for i in range(FEW_SHOT_COUNT)]
+    row = shell_row(3, example_id="test-9")
+    prompt = build_prompt(row, "shell", style="few-shot", few_shot_rows=shots)
+    scrambled = dict(row, states=[row["states"][0]] + ["X"] * 3, final_state="X")
+    assert build_prompt(scrambled, "shell", style="few-shot", few_shot_rows=shots) == prompt
+    assert prompt["prompt"][-1]["role"] == "user"
+    expected = (f"{SHELL_INSTRUCTION}\n{SHELL_ZERO_SHOT}\nThe initial state is: {row['initial_state']}\n"
+                "Here are the moves played:\n" + "".join(f"{a}\n" for a in row["actions"]) + f"\n{SHELL_ZERO_SHOT}")
+    assert prompt["prompt"][-1]["content"] == [{"type": "text", "text": expected}]

@@ -86,3 +86,27 @@ def test_importing_rewards_loads_no_heavy_library():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
     assert rewards.__all__ == ["REWARDS", "get_reward"]
+
+
+@pytest.mark.parametrize("name", sorted(REWARDS))
+def test_odd_batches_give_one_value_per_completion(name):
+    reward = REWARDS[name]
+    assert reward(None) == [] and reward(None, final_state=None) == []
+    # without a target nothing is right; the format reward needs none
+    assert reward(["FINAL ANSWER: 2", None], final_state=None) == ([1.0, 0.0] if name == "format" else [0.0, 0.0])
+    # columns of any iterable kind, longer ones read only as far as the batch goes
+    assert len(reward(["FINAL ANSWER: 2"] * 2, final_state=(s for s in [2, 2, 2]))) == 2
+    assert len(reward(["FINAL ANSWER: 2"] * 3, final_state=range(10 ** 12))) == 3
+    odd = [[{"role": "assistant", "content": [[{"type": "text", "text": "FINAL ANSWER: 2"}]]}],
+           ({"role": "assistant", "content": ({"type": "text", "text": "FINAL ANSWER: 2"},)},),
+           [{"role": "assistant", "content": 2}], [{"role": None, "content": "FINAL ANSWER: 2"}],
+           [{"role": "assistant", "content": {"type": "text", "text": None}}], [None, "FINAL ANSWER: 2"], [1.5]]
+    values = reward(odd, final_state=[2] * len(odd), initial_state=None)
+    assert len(values) == len(odd) and all(isinstance(v, float) and 0.0 <= v <= 1.0 for v in values)
+
+
+def test_shell_reads_conversational_parts_and_skips_other_roles():
+    odd = [[{"role": "assistant", "content": [[{"type": "text", "text": "FINAL ANSWER: 2"}]]}],
+           ({"role": "assistant", "content": ({"type": "text", "text": "FINAL ANSWER: 2"},)},),
+           [{"role": None, "content": "FINAL ANSWER: 2"}], [None, "FINAL ANSWER: 2"]]
+    assert REWARDS["shell_binary"](odd, final_state=[2] * 4) == [1.0, 1.0, 0.0, 1.0]
