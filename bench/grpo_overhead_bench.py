@@ -90,7 +90,8 @@ def main() -> None:
     work = tempfile.mkdtemp(prefix="grpo-bench-")
     script_args, training_args, model_args = parse_args([
         "--config", CONFIG, "--output_dir", os.path.join(work, "out"), "--max_steps", str(options.steps),
-        "--model_name_or_path", os.path.join(work, "tiny-model"), "--dataset_path", os.path.join(work, "data"),
+        "--model_name_or_path", os.path.join(work, "tiny-model"), "--tiny_model_dir", os.path.join(work, "tiny-model"),
+        "--dataset_path", os.path.join(work, "data"),
         "--save_strategy", "no", "--report_to", "none", "--cross_modal_eval", "false",
         "--num_samples_to_save", "0", "--eval_num_examples", str(options.eval_examples),
     ])

@@ -3,7 +3,10 @@
 #   python grpo/train.py --config configs/grpo_chess_text_tiny.yaml
 # It checks the plumbing, not learning: the model is random.
 
-model_name_or_path: runs/tiny_gemma3_test   # built by models.tiny when absent
+# The tiny SFT warm-up's output (configs/sft_chess_text_tiny.yaml) when it has been run; otherwise the random
+# tiny model in tiny_model_dir, built by models.tiny when absent (the SFT configs build the same one there).
+model_name_or_path: runs/sft_chess_text_tiny
+tiny_model_dir: runs/tiny_models/gemma3_test
 tiny_model_family: gemma3
 tiny_model_size: test
 dtype: float32
@@ -16,9 +19,12 @@ domain: chess
 modality: text
 num_actions: 3
 num_train_trajectories: 16
-dataset_path: data/grpo_tiny_chess        # written by python -m data_gen when absent
+dataset_path: data/chess_tiny                  # shared with the tiny SFT configs; written when absent
 generate_data_if_missing: true
-generate_data_counts: [16, 4, 4]
+# The same dataset as the tiny SFT configs generate (230 train, 50 validation, 50 test rows of five
+# actions), so that running SFT then GRPO generates it once; prompts use the first num_actions of each.
+generate_data_counts: [230, 50, 50]
+generate_num_actions: 5
 prompt_style: chain-of-thought
 image_size: 112                     # the tiny model's processor works at 112 px: render no larger
 reward_funcs: [chess_per_square]
@@ -47,7 +53,7 @@ warmup_steps: 0
 max_grad_norm: 1.0
 bf16: false                         # CPU: full precision
 use_cpu: true
-gradient_checkpointing: false       # nothing to save on a model this small
+activation_checkpointing: false       # nothing to save on a model this small
 seed: 0
 
 output_dir: runs/grpo_chess_text_tiny

@@ -10,7 +10,7 @@ model_name_or_path: runs/sft_gemma3_4b_shell_image
 dtype: bfloat16
 attn_implementation: eager           # Gemma 3's recommended attention for training
 use_peft: false                      # full fine-tuning, which Adafactor's small optimizer state makes fit one GPU
-trust_remote_code: false
+trust_remote_code: false             # Gemma 3 is in transformers itself: no remote code
 
 # --- data and task -----------------------------------------------------------------------------------------
 domain: shell
@@ -20,7 +20,7 @@ num_train_trajectories: 10000
 dataset_path: null                   # null: the official MET-Bench training data; or a python -m data_gen folder
 prompt_style: chain-of-thought
 reward_funcs: [shell_binary]
-reward_weights: [1.0]
+reward_weights: [1.0]                # one reward, unweighted: the benchmark metric itself
 
 # --- paper's hyperparameters (Table 6.2) ------------------------------------------------------------------
 optim: adafactor
@@ -46,13 +46,13 @@ max_completion_length: 1024          # a ten-move chess trace (~10 lines of ~60 
 mask_truncated_completions: false    # a trace cut off before its answer earns reward 0, which discourages rambling
 # TRL 1.16 has no max_prompt_length: prompts (at most ten actions, or ten 256-token images) are never truncated.
 use_vllm: false                      # set true (pip install -e '.[vllm]') with vllm_mode colocate or server for faster sampling
-vllm_mode: colocate
+vllm_mode: colocate                  # with use_vllm: vLLM shares the training GPU (server: a separate trl vllm-serve)
 lr_scheduler_type: constant          # the paper names no schedule; a constant rate suits training until convergence
-warmup_steps: 0
-max_grad_norm: 1.0
+warmup_steps: 0                      # no warm-up: the rate is already tiny and the policy starts from a trained model
+max_grad_norm: 1.0                   # gradient-norm clipping at 1.0, the usual RL fine-tuning guard against spikes
 bf16: true
-gradient_checkpointing: true         # a 4B model's activations for a whole accumulation window do not fit otherwise
-seed: 42
+activation_checkpointing: true         # a 4B model's activations for a whole accumulation window do not fit otherwise
+seed: 42                             # fixed, so that a rerun draws the same samples and data order
 
 # --- logging, checkpoints ----------------------------------------------------------------------------------
 output_dir: runs/grpo_gemma3_4b_shell_image

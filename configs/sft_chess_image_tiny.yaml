@@ -1,14 +1,17 @@
 # Tiny CPU run of the SFT warm-up: chess, image actions. Runs from a clean checkout: the data is generated under
 # data/ and the tiny Gemma 3 model is built under runs/ when they are absent.
-#   python -m sft_warmup.train --config configs/sft_chess_image_tiny.yaml
+#   python sft_warmup/train.py --config configs/sft_chess_image_tiny.yaml
 domain: chess
 modality: image
 # Five actions keep sequences short on CPU; the random-weight model only has to learn the answer format.
 num_actions: 5
 num_demonstrations: 200
 demo_style: transcribe-then-track
-dataset_path: data/sft_chess_tiny
+# Shared with the tiny GRPO configs (same folder, same generation settings): generated once.
+dataset_path: data/chess_tiny
 generate_data_if_missing: true
+generate_train_rows: 230
+generate_eval_rows: 50
 image_size: 112
 tiny_model_family: gemma3
 tiny_model_size: test

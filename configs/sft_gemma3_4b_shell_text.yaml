@@ -1,5 +1,5 @@
 # SFT warm-up of Gemma 3 4B IT on shell, text actions: 1,000 synthetic demonstrations, as in the paper.
-#   accelerate launch -m sft_warmup.train --config configs/sft_gemma3_4b_shell_text.yaml
+#   accelerate launch sft_warmup/train.py --config configs/sft_gemma3_4b_shell_text.yaml
 model_name_or_path: google/gemma-3-4b-it
 dtype: bfloat16
 attn_implementation: eager   # TRL's Gemma 3 examples use eager attention

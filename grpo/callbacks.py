@@ -166,10 +166,7 @@ class CrossModalEvalCallback(TrainerCallback):
         metrics = {}
         with open(self.path, "a") as handle:
             for (modality, image_fraction), figures in results:
-                line = {"step": step, "domain": self.domain, "modality": modality}
-                if modality == "mixed":
-                    line["image_fraction"] = image_fraction
-                line.update(figures)
+                line = eval_line(step, self.domain, modality, image_fraction, figures)
                 handle.write(json.dumps(line) + "\n")
                 self._done.add((step, modality_key(modality, image_fraction)))
                 prefix = f"cross_modal/{self.domain}-{modality_key(modality, image_fraction)}"
@@ -180,6 +177,15 @@ class CrossModalEvalCallback(TrainerCallback):
         # transformers' own log (not GRPOTrainer.log, which would flush TRL's metrics mid-window) reaches
         # every `report_to` logger and the trainer's log_history.
         Trainer.log(self.trainer, metrics)
+
+
+def eval_line(step: int, domain: str, modality: str, image_fraction: float | None, figures: dict) -> dict:
+    """One line of cross_modal_eval.jsonl: where it was measured, then rewards.aggregate's figures."""
+    line = {"step": step, "domain": domain, "modality": modality}
+    if modality == "mixed":
+        line["image_fraction"] = image_fraction
+    line.update(figures)
+    return line
 
 
 def _parses(raw: str) -> bool:

@@ -60,12 +60,20 @@ class ScriptArguments:
         default=None, metadata={"help": "Build models.tiny of this family at model_name_or_path when absent."}
     )
     tiny_model_size: str = field(default="test", metadata={"help": "models.tiny size (test|demo)."})
+    tiny_model_dir: str | None = field(
+        default=None,
+        metadata={"help": "With tiny_model_family: when model_name_or_path holds no model, start from the tiny "
+                          "model in this folder (built when absent) instead of building it at model_name_or_path."},
+    )
     generate_data_if_missing: bool = field(
         default=False, metadata={"help": "Run python -m data_gen into dataset_path when it is absent."}
     )
     generate_data_counts: list[int] = field(
         default_factory=lambda: [64, 16, 16],
         metadata={"help": "Train, validation, test sizes of a generated dataset."},
+    )
+    generate_num_actions: int | None = field(
+        default=None, metadata={"help": "Actions per generated trajectory (default num_actions; may be more)."}
     )
 
 
@@ -92,6 +100,8 @@ def validate_script_args(script_args: ScriptArguments, training_args, model_args
         raise ConfigError("eval_every_steps", "must be 0 (off) or positive")
     if script_args.prompt_style not in STYLES:
         raise ConfigError("prompt_style", f"{script_args.prompt_style!r} is not one of {', '.join(STYLES)}")
+    if script_args.prompt_style == "fen-trace" and script_args.domain != "chess":
+        raise ConfigError("prompt_style", "'fen-trace' is a chess prompt")
     for modality in script_args.eval_modalities:
         if modality not in MODALITIES:
             raise ConfigError("eval_modalities", f"{modality!r} is not one of {', '.join(MODALITIES)}")
@@ -111,6 +121,9 @@ def validate_script_args(script_args: ScriptArguments, training_args, model_args
         raise ConfigError("dataset_path", "generate_data_if_missing needs a dataset_path to write to")
     if len(script_args.generate_data_counts) != 3:
         raise ConfigError("generate_data_counts", "give three sizes: train validation test")
+    if script_args.generate_num_actions is not None and script_args.generate_num_actions < script_args.num_actions:
+        raise ConfigError("generate_num_actions", f"{script_args.generate_num_actions} is fewer than num_actions "
+                                                  f"({script_args.num_actions})")
     if training_args.use_vllm:
         import importlib.util
 

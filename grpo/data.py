@@ -30,7 +30,8 @@ def generate_dataset_if_missing(script_args) -> None:
     command = [
         sys.executable, "-m", "data_gen", "--domain", script_args.domain, "--out", path,
         "--train", str(train), "--validation", str(validation), "--test", str(test),
-        "--num-actions", str(script_args.num_actions), "--seed", "0", "--images", "lazy",
+        "--num-actions", str(script_args.generate_num_actions or script_args.num_actions),
+        "--seed", "0", "--images", "lazy",
     ]
     if script_args.image_size is not None:
         command += ["--image-size", str(script_args.image_size)]
@@ -62,12 +63,12 @@ class PromptSource:
     """Selected rows of one split; `prompt_for(i, modality, image_fraction)` builds the i-th prompt."""
 
     def __init__(self, script_args, split: str, limit: int, with_images: bool, limit_field: str,
-                 strict_limit: bool = True, keep=None):
+                 strict_limit: bool = True, keep=None, style: str | None = None):
         from data_gen.schema import select_prefixes
 
         self.domain = script_args.domain
         self.num_actions = script_args.num_actions
-        self.style = script_args.prompt_style
+        self.style = style or script_args.prompt_style
         text_view = _load(script_args, split, images=False)
         try:
             candidates = select_prefixes(list(text_view), script_args.num_actions, None)
@@ -138,10 +139,13 @@ def build_train_dataset(script_args) -> tuple[datasets.Dataset, PromptSource]:
 
 
 def build_eval_source(script_args) -> PromptSource:
-    """The fixed validation subset decoded by the cross-modal callback (first examples in order)."""
+    """The fixed validation subset decoded by the cross-modal callback (first examples in order), always with
+    the benchmark's chain-of-thought prompt, whatever prompt_style training uses."""
+    from data_gen.prompts import DEFAULT_STYLE
+
     with_images = any(needs_images(m) for m in script_args.eval_modalities)
     source = PromptSource(script_args, "validation", script_args.eval_num_examples, with_images,
-                          "eval_num_examples", strict_limit=False)
+                          "eval_num_examples", strict_limit=False, style=DEFAULT_STYLE)
     if with_images:
         _check_images(source.image_view, script_args, "eval_modalities", "image")
     return source

@@ -60,12 +60,30 @@ def prepare_inputs(script_args, training_args, model_args) -> None:
     from grpo.data import generate_dataset_if_missing
 
     with training_args.main_process_first(desc="preparing the model and dataset", local=True):
-        if script_args.tiny_model_family and not os.path.exists(model_args.model_name_or_path):
-            from models.tiny import build_tiny_model
-
-            build_tiny_model(model_args.model_name_or_path, family=script_args.tiny_model_family,
-                             size=script_args.tiny_model_size, seed=training_args.seed)
+        start_from_tiny_model_if_missing(script_args, training_args, model_args)
         generate_dataset_if_missing(script_args)
+
+
+def start_from_tiny_model_if_missing(script_args, training_args, model_args) -> None:
+    """With tiny_model_family: when model_name_or_path holds no model (say, no SFT warm-up has been run), build
+    the tiny model (in tiny_model_dir, or at model_name_or_path itself) and train that instead."""
+    wanted = model_args.model_name_or_path
+    if not script_args.tiny_model_family or os.path.isfile(os.path.join(wanted, "config.json")):
+        return
+    from models.tiny import build_tiny_model
+
+    folder = script_args.tiny_model_dir or wanted
+    if folder == wanted and os.path.exists(wanted):
+        return  # never replace a folder that is not ours; loading it says what is wrong
+    try:
+        build_tiny_model(folder, family=script_args.tiny_model_family, size=script_args.tiny_model_size,
+                         seed=training_args.seed)  # reuses a complete folder
+    except ValueError as error:  # the folder holds another family or size
+        raise ConfigError("tiny_model_dir" if script_args.tiny_model_dir else "model_name_or_path", str(error))
+    if folder != wanted:
+        logger.warning("no model in %s: starting from the tiny %s model in %s", wanted,
+                       script_args.tiny_model_family, folder)
+    model_args.model_name_or_path = str(folder)
 
 
 def load_policy(model_args, training_args):

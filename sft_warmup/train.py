@@ -1,7 +1,8 @@
 """SFT warm-up: TRL's SFTTrainer on checked step-by-step demonstrations.
 
-    python -m sft_warmup.train --config configs/sft_shell_text_tiny.yaml [--key value ...]
-    accelerate launch -m sft_warmup.train --config configs/sft_gemma3_4b_shell_image.yaml
+    python sft_warmup/train.py --config configs/sft_shell_text_tiny.yaml [--key value ...]
+    accelerate launch sft_warmup/train.py --config configs/sft_gemma3_4b_shell_image.yaml
+    (python -m sft_warmup.train and accelerate launch -m sft_warmup.train work the same)
 
 The final model is written to `output_dir` itself as a full model (with LoRA: merged; the adapter alone goes to
 `output_dir/adapter/`), ready to be the GRPO stage's `model_name_or_path`.
@@ -9,15 +10,19 @@ The final model is written to `output_dir` itself as a full model (with LoRA: me
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
-import torch
-from trl import ModelConfig, SFTConfig, SFTTrainer, TrlParser
+if __package__ in (None, ""):  # run as a script: make the project importable without installing it
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from models.lora import lora_config_from_args, save_final_model
-from sft_warmup.config import ScriptArguments
-from sft_warmup.dataset import build_sft_dataset
+import torch  # noqa: E402
+from trl import ModelConfig, SFTConfig, SFTTrainer, TrlParser  # noqa: E402
+
+from models.lora import lora_config_from_args, save_final_model  # noqa: E402
+from sft_warmup.config import ScriptArguments  # noqa: E402
+from sft_warmup.dataset import build_sft_dataset  # noqa: E402
 
 
 def ensure_dataset(script_args: ScriptArguments) -> str | None:
@@ -53,14 +58,20 @@ def prepare(script_args: ScriptArguments, training_args: SFTConfig, model_args: 
     from models.loading import load_model_and_processor, prepare_for_training
 
     script_args.validate()
+    # Under accelerate launch the main process generates and builds; the others then find complete folders.
+    with training_args.main_process_first(desc="preparing the dataset", local=True):
+        dataset_path = ensure_dataset(script_args)
     dataset = build_sft_dataset(
-        script_args.domain, dataset_path=ensure_dataset(script_args), num_actions=script_args.num_actions,
+        script_args.domain, dataset_path=dataset_path, num_actions=script_args.num_actions,
         num_demonstrations=script_args.num_demonstrations, demo_style=script_args.demo_style,
         modality=script_args.modality, image_fraction=script_args.image_fraction, image_size=script_args.image_size,
     )
+    with training_args.main_process_first(desc="preparing the model", local=True):
+        model_path = ensure_model(script_args, model_args)
+    model_args.model_name_or_path = model_path  # run_info.json records the model actually trained
     revision = None if model_args.model_revision == "main" else model_args.model_revision
     model, processor = load_model_and_processor(
-        ensure_model(script_args, model_args), dtype=model_args.dtype or "auto",
+        model_path, dtype=model_args.dtype or "auto",
         attn_implementation=model_args.attn_implementation, trust_remote_code=training_args.trust_remote_code,
         load_in_4bit=model_args.load_in_4bit, revision=revision,
     )
@@ -74,6 +85,13 @@ def train(script_args: ScriptArguments, training_args: SFTConfig, model_args: Mo
     if not torch.cuda.is_available() and (training_args.bf16 or training_args.fp16):
         training_args.bf16 = training_args.fp16 = False  # mixed precision is a GPU setting here
     dataset, model, processor = prepared or prepare(script_args, training_args, model_args)
+    if training_args.process_index == 0:
+        from dataclasses import asdict
+
+        from evaluation.run_info import write_run_info
+
+        config = {"script": asdict(script_args), "training": training_args.to_dict(), "model": asdict(model_args)}
+        write_run_info(training_args.output_dir, config, dataset=dataset)  # what produced the warmed-up model
     trainer = SFTTrainer(model=model, args=training_args, train_dataset=dataset, processing_class=processor,
                          peft_config=lora_config_from_args(model_args))
     trainer.train()
@@ -81,11 +99,17 @@ def train(script_args: ScriptArguments, training_args: SFTConfig, model_args: Mo
     return training_args.output_dir
 
 
+def _raise(message: str):
+    raise ValueError(message)
+
+
 def parse_args(argv: list[str] | None = None) -> tuple[ScriptArguments, SFTConfig, ModelConfig]:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not torch.cuda.is_available():
         argv += ["--bf16", "false"]  # SFTConfig refuses bf16 without a GPU; the last value given wins
-    script_args, training_args, model_args = TrlParser((ScriptArguments, SFTConfig, ModelConfig)).parse_args_and_config(argv)
+    parser = TrlParser((ScriptArguments, SFTConfig, ModelConfig))
+    parser.error = _raise  # argparse's own errors (bad values) as one line, not the usage of ~300 fields
+    script_args, training_args, model_args = parser.parse_args_and_config(argv)
     script_args.validate()
     return script_args, training_args, model_args
 

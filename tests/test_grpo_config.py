@@ -1,5 +1,7 @@
 """grpo/train.py start-up checks: one `error: <field>: ...` line and exit code 2, nothing trained."""
 
+import glob
+import json
 import os
 
 import pytest
@@ -57,15 +59,17 @@ def test_bad_modality_and_missing_mix_fraction(capsys, tmp_path):
     assert _fails(capsys, "--config", TINY, "--modality", "mixed").startswith("error: image_fraction:")
 
 
-def test_missing_dataset_is_named(capsys, tmp_path):
+def test_missing_dataset_is_named(capsys, tmp_path, tiny_gemma3_dir):
     line = _fails(capsys, "--config", TINY, "--dataset_path", str(tmp_path / "absent"),
+                  "--model_name_or_path", str(tiny_gemma3_dir),
                   "--generate_data_if_missing", "false", "--output_dir", str(tmp_path / "out"))
     assert line.startswith("error: dataset_path:")
     assert not (tmp_path / "out" / "run_info.json").exists()
 
 
-def test_too_few_training_trajectories(capsys, tmp_path, shell_dataset_dir):
+def test_too_few_training_trajectories(capsys, tmp_path, shell_dataset_dir, tiny_gemma3_dir):
     line = _fails(capsys, "--config", TINY, "--dataset_path", str(shell_dataset_dir), "--num_train_trajectories", "1000",
+                  "--model_name_or_path", str(tiny_gemma3_dir),
                   "--output_dir", str(tmp_path / "out"))
     assert line.startswith("error: num_train_trajectories:")
 
@@ -97,3 +101,110 @@ def test_paper_configs_hold_table_6_2(name, learning_rate, batch):
     for unset_by_paper in ("beta", "loss_type", "temperature", "max_completion_length", "epsilon",
                            "num_iterations", "top_p", "scale_rewards", "mask_truncated_completions", "seed"):
         assert unset_by_paper in written, unset_by_paper
+
+
+def test_chess_only_prompt_style_on_shell(capsys, tmp_path):
+    line = _fails(capsys, "--config", TINY, "--prompt_style", "fen-trace", "--output_dir", str(tmp_path))
+    assert line.startswith("error: prompt_style:")
+
+
+def test_generated_trajectories_must_be_long_enough(capsys, tmp_path):
+    line = _fails(capsys, "--config", TINY, "--generate_num_actions", "2", "--output_dir", str(tmp_path))
+    assert line.startswith("error: generate_num_actions:")
+
+
+def test_a_dataset_without_action_images_is_named():
+    import datasets
+
+    from grpo.config import ConfigError, ScriptArguments
+    from grpo.data import _check_images
+
+    no_images = datasets.Dataset.from_list([{"example_id": "a", "image_actions": []}])
+    with pytest.raises(ConfigError, match="^modality: modality 'image' needs action images, which d lacks"):
+        _check_images(no_images, ScriptArguments(dataset_path="d"), "modality", "image")
+
+
+PAPER_CONFIGS = ["grpo_chess_text", "grpo_shell_text", "grpo_chess_image", "grpo_shell_image"]
+
+
+@pytest.mark.parametrize("name", PAPER_CONFIGS)
+def test_settings_the_paper_leaves_open_are_written_and_explained(name):
+    path = os.path.join(os.path.dirname(TINY), f"{name}.yaml")
+    lines = {line.split(":")[0]: line for line in open(path) if line[:1].isalpha()}
+    for unset_by_paper in ("beta", "loss_type", "temperature", "top_p", "top_k", "max_completion_length",
+                           "epsilon", "max_grad_norm", "num_iterations", "scale_rewards", "entropy_coef",
+                           "mask_truncated_completions", "lr_scheduler_type", "warmup_steps", "seed",
+                           "use_vllm", "vllm_mode", "activation_checkpointing", "use_peft"):
+        assert "#" in lines[unset_by_paper], f"{unset_by_paper} has no comment in {name}.yaml"
+    assert "4 x 16 = 64 completions" in open(path).read() or "1 x 16 = 16 completions" in open(path).read()
+
+
+@pytest.mark.parametrize("path", sorted(glob.glob(os.path.join(os.path.dirname(TINY), "accelerate", "*.yaml"))))
+def test_accelerate_configs_load_with_accelerate(path):
+    from accelerate.commands.config.config_args import ClusterConfig, load_config_from_file
+
+    config = load_config_from_file(path)  # refuses unknown keys
+    assert isinstance(config, ClusterConfig) and config.num_machines == 1
+    expected = {"single_gpu": ("NO", 1), "multi_gpu_ddp": ("MULTI_GPU", None), "deepspeed_zero2": ("DEEPSPEED", None),
+                "deepspeed_zero3": ("DEEPSPEED", None), "fsdp": ("FSDP", None)}[os.path.basename(path)[:-5]]
+    assert config.distributed_type.value == expected[0]
+    assert expected[1] is None or config.num_processes == expected[1]
+    if "zero" in path:
+        assert config.deepspeed_config["zero_stage"] == int(path[-6])
+    if "fsdp" in path:
+        assert config.fsdp_config["fsdp_version"] == 2
+
+
+def test_all_five_accelerate_setups_exist():
+    folder = os.path.join(os.path.dirname(TINY), "accelerate")
+    assert sorted(os.listdir(folder)) == [
+        "deepspeed_zero2.yaml", "deepspeed_zero3.yaml", "fsdp.yaml", "multi_gpu_ddp.yaml", "single_gpu.yaml"]
+
+
+def _sft_and_grpo(domain, modality):
+    from sft_warmup.train import parse_args as parse_sft
+
+    config_dir = os.path.dirname(TINY)
+    sft, _, sft_model = parse_sft(["--config", os.path.join(config_dir, f"sft_{domain}_{modality}_tiny.yaml")])
+    grpo, grpo_training, grpo_model = train.parse_args(
+        ["--config", os.path.join(config_dir, f"grpo_{domain}_{modality}_tiny.yaml")])
+    return sft, sft_model, grpo, grpo_training, grpo_model
+
+
+@pytest.mark.parametrize("domain", ["chess", "shell"])
+@pytest.mark.parametrize("modality", ["text", "image"])
+def test_tiny_sft_and_grpo_configs_share_data_and_model(domain, modality):
+    sft, sft_model, grpo, grpo_training, grpo_model = _sft_and_grpo(domain, modality)
+    assert grpo.dataset_path == sft.dataset_path == f"data/{domain}_tiny"
+    assert grpo.generate_data_if_missing and sft.generate_data_if_missing
+    assert grpo.generate_data_counts == [sft.train_rows_to_generate, sft.generate_eval_rows, sft.generate_eval_rows]
+    assert (grpo.generate_num_actions, grpo.image_size) == (sft.num_actions, sft.image_size)
+    assert sft.generate_seed == 0  # grpo.data generates with seed 0
+    assert sft_model.model_name_or_path is None  # the SFT tiny configs build the tiny model ...
+    assert grpo.tiny_model_dir == sft.tiny_model_dir == "runs/tiny_models/gemma3_test"  # ... where GRPO looks
+    assert (grpo.tiny_model_family, grpo.tiny_model_size) == (sft.tiny_model_family, sft.tiny_model_size)
+    assert grpo_training.seed == 0  # the tiny model's seed, as models.tiny's default used by the SFT stage
+    # GRPO starts from the SFT warm-up's output when it is there
+    assert grpo_model.model_name_or_path == f"runs/sft_{domain}_{modality}_tiny"
+
+
+def test_sft_and_grpo_generate_the_same_shared_dataset(tmp_path):
+    """Whichever stage runs first, the shared folder holds the same data."""
+    from grpo.data import generate_dataset_if_missing
+    from sft_warmup.train import ensure_dataset
+
+    sft, _, grpo, _, _ = _sft_and_grpo("shell", "text")
+    sft.dataset_path, grpo.dataset_path = str(tmp_path / "by_sft"), str(tmp_path / "by_grpo")
+    ensure_dataset(sft)
+    generate_dataset_if_missing(grpo)
+    hashes = [json.loads((tmp_path / name / "data_gen.json").read_text())["content_hash"]
+              for name in ("by_sft", "by_grpo")]
+    assert hashes[0] == hashes[1]
+
+
+def test_tiny_model_folder_of_another_size_is_named(capsys, tmp_path, tiny_gemma3_dir):
+    line = _fails(capsys, "--config", TINY, "--model_name_or_path", str(tmp_path / "no-sft-output"),
+                  "--tiny_model_dir", str(tiny_gemma3_dir), "--tiny_model_size", "demo",
+                  "--output_dir", str(tmp_path / "out"))
+    assert line.startswith("error: tiny_model_dir:") and "not gemma3 demo" in line
+    assert not (tmp_path / "out").exists()

@@ -44,3 +44,28 @@ def test_reader_drops_a_torn_last_line_and_report_writes_files(tmp_path):
 def test_report_without_lines_writes_nothing(tmp_path):
     assert write_cross_modal_report(str(tmp_path), "chess") == []
     assert not (tmp_path / "cross_modal_table.md").exists()
+
+
+def test_eval_lines_carry_where_they_were_measured_and_every_chess_metric():
+    import chess
+
+    from grpo.callbacks import eval_line
+    from rewards.scoring import aggregate, score_example
+
+    board = chess.Board()
+    start = board.fen()
+    board.push_uci("e2e4")
+    target = board.fen()
+    per_example = [score_example("chess", f"FINAL ANSWER: {target}", target, initial_state=start),
+                   score_example("chess", "no answer", target, initial_state=start)]
+    figures = aggregate("chess", per_example)
+    line = eval_line(6, "chess", "mixed", 0.5, figures)
+    assert (line["step"], line["domain"], line["modality"], line["image_fraction"]) == (6, "chess", "mixed", 0.5)
+    for key in ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper", "invalid_count", "count", "exact_match",
+                "exact_board_match", "changed_square_accuracy", "legal_board_rate",
+                "exact_match_ci_lower", "legal_board_rate_ci_upper"):
+        assert key in line, key
+    assert (line["count"], line["invalid_count"], line["exact_match"]) == (2, 1, 0.5)
+    assert json.loads(json.dumps(line)) == line
+    text = eval_line(0, "shell", "text", None, aggregate("shell", [score_example("shell", "FINAL ANSWER: 2", 2)]))
+    assert "image_fraction" not in text and text["accuracy"] == 1.0

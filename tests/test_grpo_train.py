@@ -44,12 +44,14 @@ def _final_step(out):
 
 @pytest.fixture(scope="module")
 def text_run(tmp_path_factory):
-    """shell/text with LoRA from nothing prepared: the tiny model and the dataset are built on first use."""
+    """shell/text with LoRA from nothing prepared: no SFT output, so the tiny model is built in tiny_model_dir;
+    the dataset is generated on first use."""
     root = tmp_path_factory.mktemp("grpo-text")
     out = root / "run"
-    _run([sys.executable, TRAIN, "--config", _config("shell", "text"), "--output_dir", str(out),
-          "--model_name_or_path", str(root / "tiny-model"), "--dataset_path", str(root / "data" / "shell"),
-          "--max_steps", "2", *FAST])
+    result = _run([sys.executable, TRAIN, "--config", _config("shell", "text"), "--output_dir", str(out),
+                   "--model_name_or_path", str(root / "no-sft-output"), "--tiny_model_dir", str(root / "tiny-model"),
+                   "--dataset_path", str(root / "data" / "shell"), "--max_steps", "2", *FAST])
+    assert f"no model in {root / 'no-sft-output'}: starting from the tiny gemma3 model" in result.stderr
     return root, out
 
 
@@ -97,11 +99,13 @@ def test_training_log_carries_grpo_diagnostics(text_run):
 
 
 def test_run_info_records_config_and_dataset(text_run):
-    _, out = text_run
+    root, out = text_run
     info = json.loads((out / "run_info.json").read_text())
     assert info["config"]["script"]["domain"] == "shell"
     assert info["config"]["training"]["max_steps"] == 2
-    assert info["dataset_fingerprint"]
+    assert info["config"]["model"]["model_name_or_path"] == str(root / "tiny-model")  # the model actually trained
+    assert info["dataset_fingerprint"] and "commit" in info["git"]
+    assert {"torch", "transformers", "trl", "peft"} <= set(info["packages"])
 
 
 def test_two_processes_under_accelerate(tmp_path, tiny_gemma3_dir, shell_dataset_dir):

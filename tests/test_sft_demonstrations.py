@@ -98,3 +98,30 @@ def test_sft_examples_skip_repeated_prefixes_and_check_the_count():
     assert len(build_sft_examples(rows, "shell", num_actions=10, num_demonstrations=None)) == 1
     with pytest.raises(ValueError, match="fewer than the 2"):
         build_sft_examples(rows, "shell", num_actions=10, num_demonstrations=2)
+
+
+@pytest.mark.parametrize("style", ["track", "transcribe-then-track", "final-only"])
+@pytest.mark.parametrize("domain,make_row", [("chess", chess_row), ("shell", shell_row)])
+@pytest.mark.parametrize("modality", ["text", "image", "mixed"])
+def test_every_style_domain_and_modality_scores_exactly_one(style, domain, make_row, modality):
+    from rewards import REWARDS
+    from sft_warmup.demonstrations import REWARD_FOR_DOMAIN
+
+    rows = [make_row(6, example_id=f"{domain}-{modality}")]
+    dataset = build_sft_examples(rows, domain, num_actions=6, num_demonstrations=1, demo_style=style,
+                                 modality=modality, image_fraction=0.5)
+    example = dataset[0]
+    assert len(example["images"]) == {"text": 0, "image": 6}.get(modality, len(example["images"]))
+    reward = REWARDS[REWARD_FOR_DOMAIN[domain]]
+    score = reward([example["completion"]], final_state=[example["final_state"]],
+                   initial_state=[example["initial_state"]])
+    assert score == [1.0]
+
+
+def test_a_row_that_cannot_score_one_stops_the_dataset():
+    good = shell_row(4, example_id="good", images=False)
+    bad = dict(shell_row(4, example_id="bad", start=1, images=False))
+    bad["states"] = bad["states"][:-1] + [5]
+    bad["final_state"] = 5
+    with pytest.raises(DemonstrationError, match="'bad'"):
+        build_sft_examples([good, bad], "shell", num_actions=4, num_demonstrations=None, modality="text")
