@@ -175,8 +175,12 @@ class CrossModalEvalCallback(TrainerCallback):
             handle.flush()
             os.fsync(handle.fileno())
         # transformers' own log (not GRPOTrainer.log, which would flush TRL's metrics mid-window) reaches
-        # every `report_to` logger and the trainer's log_history.
+        # every `report_to` logger and the trainer's log_history. Its on_log clears `should_log`, which would
+        # drop this step's regular training log (loss, rewards), so the flag is put back.
+        control = self.trainer.control
+        should_log = control.should_log
         Trainer.log(self.trainer, metrics)
+        control.should_log = should_log
 
 
 def eval_line(step: int, domain: str, modality: str, image_fraction: float | None, figures: dict) -> dict:

@@ -94,6 +94,8 @@ def test_training_log_carries_grpo_diagnostics(text_run):
                 "valid_answer_rate", "completions/mean_length"):
         assert all(key in entry for entry in train_logs), key
     assert any("cross_modal/shell-image/accuracy" in entry for entry in history)
+    # the callback evaluates at every step here; its log must not swallow the step's training log
+    assert sorted(entry["step"] for entry in train_logs) == [1, 2]
     samples = [json.loads(line) for line in (out / "samples.jsonl").read_text().splitlines()]
     assert samples and {"step", "completion", "reward", "valid", "target"} <= set(samples[0])
 
