@@ -1,0 +1,168 @@
+"""`make demo`: Shell Game data -> tiny Gemma 3 VLM -> base eval -> SFT warm-up -> GRPO -> eval -> report.
+
+    python -m pipeline.demo --config configs/demo.yaml [--force]
+
+Each stage records a marker when its output is complete; a rerun skips those stages (and says so) unless the
+settings that feed them changed or --force is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+from pipeline.config import ConfigError, load_config
+from pipeline.stages import Paths, StageError
+
+STAGES = ("data", "model", "eval_base", "sft", "eval_sft", "grpo", "eval_grpo", "report")
+EVAL_STAGES = {"eval_base": "base", "eval_sft": "sft", "eval_grpo": "grpo"}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ConfigError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="python -m pipeline.demo", description=__doc__.splitlines()[0])
+    parser.add_argument("--config", required=True, help="demo recipe (YAML)")
+    parser.add_argument("--force", action="store_true", help="redo every stage")
+    return parser
+
+
+# Which earlier stages each stage reads; a stage reruns when its inputs or any of these changed or reran.
+DEPENDS = {"data": (), "model": (), "eval_base": ("data", "model"), "sft": ("data", "model"),
+           "eval_sft": ("data", "sft"), "grpo": ("data", "sft"), "eval_grpo": ("data", "grpo")}
+
+
+def stage_inputs(config: dict) -> dict[str, dict]:
+    """The settings each stage reads."""
+    common = {"seed": config["seed"], "trained_modality": config["trained_modality"], "data": config["data"]}
+    evaluation = {"evaluation": config["evaluation"], "data": config["data"]}
+    return {
+        "data": {"seed": config["seed"], "data": config["data"]},
+        "model": {"seed": config["seed"], "model": config["model"]},
+        "eval_base": evaluation,
+        "sft": {**common, "sft": config["sft"]},
+        "eval_sft": evaluation,
+        "grpo": {**common, "grpo": config["grpo"]},
+        "eval_grpo": evaluation,
+    }
+
+
+def fingerprints(config: dict) -> dict[str, str]:
+    """Hash of each stage's settings and of the fingerprints of the stages it reads."""
+    inputs, result = stage_inputs(config), {}
+    for stage in DEPENDS:
+        upstream = [result[dep] for dep in DEPENDS[stage]]
+        text = json.dumps([inputs[stage], upstream], sort_keys=True, default=str)
+        result[stage] = hashlib.sha256(text.encode()).hexdigest()[:16]
+    return result
+
+
+def _marker(paths: Paths, stage: str) -> Path:
+    return paths.markers / f"{stage}.json"
+
+
+def read_marker(paths: Paths, stage: str) -> dict | None:
+    try:
+        return json.loads(_marker(paths, stage).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def write_marker(paths: Paths, stage: str, fingerprint: str, seconds: float) -> None:
+    paths.markers.mkdir(parents=True, exist_ok=True)
+    tmp = _marker(paths, stage).with_suffix(".tmp")
+    tmp.write_text(json.dumps({"fingerprint": fingerprint, "seconds": round(seconds, 1)}))
+    tmp.replace(_marker(paths, stage))
+
+
+def run_stage(stage: str, config: dict, paths: Paths) -> None:
+    from pipeline import stages
+
+    if stage == "data":
+        stages.generate_data(config, paths)
+    elif stage == "model":
+        stages.build_model(config, paths)
+    elif stage in EVAL_STAGES:
+        name = EVAL_STAGES[stage]
+        model_dir = {"base": paths.model, "sft": paths.sft, "grpo": paths.grpo}[name]
+        stages.evaluate(config, paths, model_dir, name)
+    elif stage == "sft":
+        stages.train_sft(config, paths)
+    elif stage == "grpo":
+        stages.train_grpo(config, paths)
+
+
+def run(config: dict, force: bool = False, log=None) -> dict:
+    """Run (or resume) every stage and write the report; returns summary.json's content."""
+    import torch
+    from tqdm.auto import tqdm
+
+    from pipeline.report import write_report
+
+    log = log or tqdm.write  # keeps the stage messages off the progress bars
+    torch.set_num_threads(config["num_threads"])
+    paths = Paths(config["output_dir"])
+    prints = fingerprints(config)
+    seconds: dict[str, float] = {}
+    rerun: set[str] = set()
+    bar = tqdm(STAGES, desc="demo", unit="stage")
+    for stage in bar:
+        bar.set_postfix_str(stage)
+        marker = read_marker(paths, stage)
+        fresh = stage != "report" and not force and marker and marker.get("fingerprint") == prints[stage]
+        if fresh and not rerun & set(DEPENDS[stage]):
+            seconds[stage] = marker["seconds"]
+            log(f"stage {stage}: already complete, skipped (use --force to redo)")
+            continue
+        rerun.add(stage)
+        log(f"stage {stage}: running")
+        started = time.perf_counter()
+        if stage == "report":
+            seconds["report"] = 0.0
+            summary = write_report(config, paths, seconds)
+            seconds["report"] = round(time.perf_counter() - started, 1)
+        else:
+            _marker(paths, stage).unlink(missing_ok=True)
+            run_stage(stage, config, paths)
+            seconds[stage] = round(time.perf_counter() - started, 1)
+            write_marker(paths, stage, prints[stage], seconds[stage])
+        log(f"stage {stage}: done in {seconds[stage]:.1f} s")
+    bar.close()
+    summary["seconds"] = {**seconds, "total": round(sum(seconds.values()), 1)}
+    tmp = paths.root / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2))
+    tmp.replace(paths.root / "summary.json")
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    from data_gen.errors import DataGenError
+
+    try:
+        args = build_parser().parse_args(argv)
+        config = load_config(args.config)
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    try:
+        summary = run(config, force=args.force)
+    except (StageError, DataGenError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    trained = f"shell-{config['trained_modality']}"
+    acc = summary["accuracy"]
+    print(f"{trained}: base {acc['base'][trained]:.1%}, after warm-up {acc['sft'][trained]:.1%}, "
+          f"after GRPO {acc['grpo'][trained]:.1%} (GRPO vs warm-up p = {summary['grpo_vs_sft_p']:.2g}); "
+          f"{summary['seconds']['total']:.0f} s; report in {Path(config['output_dir']) / 'report.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,161 @@
+"""runs/demo/: summary.json, report.md (the paper's Table 6.9 layout), training curves and sample completions."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pipeline.stages import DOMAIN, Paths, outcomes, sample_responses, trainer_log
+from pipeline.stats import mcnemar_exact, paired_outcomes
+
+STAGE_ROWS = (("base", "Tiny Gemma 3 (base, random weights)"), ("sft", "+ SFT warm-up {m}"), ("grpo", "+ GRPO {m}"))
+# Table 6.9 of the paper, Shell Game, 10 actions, chain-of-thought (percent, 95% half-width).
+PAPER_ROWS = (
+    ("Gemma 3 4B IT (base)", (37.6, 4.2), (32.8, 4.1)),
+    ("+ GRPO text", (92.2, 2.4), (27.4, 3.9)),
+    ("+ GRPO image", (39.4, 4.3), (90.4, 2.6)),
+    ("GPT-4o-mini", (66.2, 4.1), (33.8, 4.1)),
+    ("Gemma 3 27B IT", (56.8, 4.3), (30.4, 4.0)),
+)
+EVAL_NAMES = ("base", "sft", "grpo")
+
+
+def _cell(entry: dict | None) -> str:
+    if not entry:
+        return "-"
+    half = (entry["accuracy_ci_upper"] - entry["accuracy_ci_lower"]) / 2
+    return f"{100 * entry['accuracy']:.1f} ± {100 * half:.1f}"
+
+
+def _paper_cell(value: tuple[float, float]) -> str:
+    return f"{value[0]:.1f} ± {value[1]:.1f}"
+
+
+def results_table(summaries: dict, trained: str, modalities: list[str]) -> str:
+    columns = ["text", "image"]
+    lines = ["| Model | Text | Image |", "|---|---|---|", "| **Shell Game, this run** | | |"]
+    for stage, label in STAGE_ROWS:
+        cells = [_cell(summaries[stage].get(f"{DOMAIN}-{m}")) if m in modalities else "-" for m in columns]
+        lines.append(f"| {label.format(m=trained)} | {' | '.join(cells)} |")
+    lines.append("| **Shell Game, paper (Table 6.9)** | | |")
+    for label, text, image in PAPER_ROWS:
+        lines.append(f"| {label} | {_paper_cell(text)} | {_paper_cell(image)} |")
+    return "\n".join(lines)
+
+
+def _figure(path: Path, title: str, xlabel: str, ylabel: str, series: dict[str, tuple[list, list]],
+            ylim=None) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = {name: xy for name, xy in series.items() if xy[0]}
+    if not series:
+        return None
+    fig, ax = plt.subplots(figsize=(5.5, 3.4), dpi=150)
+    for name, (xs, ys) in series.items():
+        ax.plot(xs, ys, marker="o" if len(xs) < 30 else None, markersize=3, linewidth=1.4, label=name)
+    ax.set(title=title, xlabel=xlabel, ylabel=ylabel)
+    if ylim:
+        ax.set_ylim(*ylim)
+    ax.grid(alpha=0.3)
+    if len(series) > 1:
+        ax.legend(frameon=False)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _curve(log: list[dict], key: str) -> tuple[list, list]:
+    points = [(entry["step"], entry[key]) for entry in log if key in entry and "step" in entry]
+    return [p[0] for p in points], [p[1] for p in points]
+
+
+def write_curves(paths: Paths) -> list[Path]:
+    from grpo.report import EVAL_LOG_NAME, read_eval_lines
+
+    sft_log, grpo_log = trainer_log(paths.sft), trainer_log(paths.grpo)
+    written = [
+        _figure(paths.root / "sft_loss.png", "SFT warm-up", "step", "training loss", {"loss": _curve(sft_log, "loss")}),
+        _figure(paths.root / "grpo_reward.png", "GRPO", "step", "fraction",
+                {"mean reward": _curve(grpo_log, "reward"),
+                 "groups with zero reward spread": _curve(grpo_log, "frac_reward_zero_std")}, ylim=(-0.02, 1.02)),
+    ]
+    lines = read_eval_lines(str(paths.grpo / EVAL_LOG_NAME)) if (paths.grpo / EVAL_LOG_NAME).exists() else []
+    by_modality: dict[str, tuple[list, list]] = {}
+    for line in sorted(lines, key=lambda item: item["step"]):
+        xs, ys = by_modality.setdefault(line["modality"], ([], []))
+        xs.append(line["step"])
+        ys.append(line["accuracy"])
+    written.append(_figure(paths.root / "cross_modal_accuracy.png", "Cross-modal callback (validation)", "GRPO step",
+                           "accuracy", by_modality, ylim=(-0.02, 1.02)))
+    return [path for path in written if path]
+
+
+def write_samples(paths: Paths, modalities: list[str], count: int) -> Path:
+    parts = ["# Sample completions (greedy, test split)", ""]
+    for stage in EVAL_NAMES:
+        for modality in modalities:
+            parts.append(f"## {stage}, {modality} actions")
+            for sample in sample_responses(paths, stage, f"{DOMAIN}-{modality}", count):
+                verdict = "correct" if sample["correct"] else "wrong"
+                parts += [f"`{sample['example_id']}`: start {sample['initial_state']}, moves "
+                          f"{', '.join(sample['actions'] or [])}; target {sample['target']} ({verdict})", "",
+                          "```", sample["response"].strip() or "(empty)", "```", ""]
+    path = paths.root / "samples.md"
+    path.write_text("\n".join(parts))
+    return path
+
+
+def build_summary(config: dict, paths: Paths) -> dict:
+    summaries = {stage: json.loads((paths.eval_dir(stage) / "summary.json").read_text()) for stage in EVAL_NAMES}
+    trained = f"{DOMAIN}-{config['trained_modality']}"
+    before, after = paired_outcomes(outcomes(paths, "sft", trained), outcomes(paths, "grpo", trained))
+    test = mcnemar_exact(before, after)
+    keys = [f"{DOMAIN}-{m}" for m in config["evaluation"]["modalities"]]
+    return {
+        **summaries,
+        "accuracy": {stage: {key: summaries[stage][key]["accuracy"] for key in keys} for stage in EVAL_NAMES},
+        "grpo_vs_sft_p": test["p_value"],
+        "grpo_vs_sft": {**test, "setting": trained, "test": "McNemar exact (two-sided), paired by example"},
+    }
+
+
+def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
+    summary = build_summary(config, paths)
+    modalities = config["evaluation"]["modalities"]
+    trained = config["trained_modality"]
+    curves = write_curves(paths)
+    write_samples(paths, modalities, config["evaluation"]["samples_per_stage"])
+    test = summary["grpo_vs_sft"]
+    n = config["evaluation"]["limit"]
+    lines = [
+        "# Shell Game: tiny Gemma 3 VLM, SFT warm-up then GRPO",
+        "",
+        f"Accuracy (%) on {n} test examples with {config['data']['num_actions']} swaps per modality, chain-of-thought "
+        "prompt, greedy decoding; ± is the half-width of the 95% Wilson interval. The model is trained on "
+        f"**{trained}** actions only; the other modality is held out.",
+        "",
+        results_table({s: summary[s] for s in EVAL_NAMES}, trained, modalities),
+        "",
+        f"GRPO vs warm-up on the same {test['count']} {trained} examples (McNemar exact): {test['gained']} fixed, "
+        f"{test['lost']} broken, p = {test['p_value']:.3g}.",
+        "",
+        "The paper's rows are Gemma 3 4B IT trained with GRPO on the official data, shown for scale.",
+        "",
+        "## Training curves",
+        "",
+        *[f"![{path.stem}]({path.name})" for path in curves],
+        "",
+        "Sample completions per stage: [samples.md](samples.md).",
+        "",
+        "## Wall time (s)",
+        "",
+        "| Stage | Seconds |", "|---|---|",
+        *[f"| {stage} | {value:.1f} |" for stage, value in seconds.items() if stage != "report"],
+        "",
+    ]
+    (paths.root / "report.md").write_text("\n".join(lines))
+    return summary

@@ -1,0 +1,148 @@
+"""The demo pipeline end to end on a test-size model and a handful of examples, plus its paired statistics."""
+
+import json
+
+import pytest
+import yaml
+from scipy.stats import binomtest
+
+from pipeline.config import ConfigError, validate
+from pipeline.demo import main, run
+from pipeline.stats import mcnemar_exact, paired_outcomes
+
+
+def tiny_config(out_dir, model_dir) -> dict:
+    return {
+        "output_dir": str(out_dir), "seed": 0, "num_threads": 1, "domain": "shell", "trained_modality": "text",
+        "data": {"train": 24, "validation": 4, "test": 6, "num_actions": 3, "image_size": 112},
+        "model": {"family": "gemma3", "size": "test", "path": str(model_dir)},
+        "evaluation": {"limit": 6, "modalities": ["text", "image"], "batch_size": 6, "max_new_tokens": 8,
+                       "samples_per_stage": 2},
+        "sft": {"num_demonstrations": 16, "demo_style": "track", "dtype": "float32", "max_steps": 2,
+                "per_device_train_batch_size": 8, "learning_rate": 1e-3, "logging_steps": 1, "bf16": False,
+                "use_cpu": True, "report_to": [], "disable_tqdm": True},
+        "grpo": {"num_train_trajectories": 16, "dtype": "float32", "learning_rate": 1e-3, "max_steps": 3,
+                 "per_device_train_batch_size": 8, "num_generations": 8, "beta": 0.0, "max_completion_length": 8,
+                 "temperature": 1.0, "bf16": False, "use_cpu": True, "logging_steps": 1, "report_to": [],
+                 "num_samples_to_save": 1, "eval_every_steps": 2, "eval_num_examples": 2,
+                 "eval_modalities": ["text", "image"], "eval_max_new_tokens": 8, "eval_batch_size": 2,
+                 "disable_tqdm": True},
+    }
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory, tiny_gemma3_dir):
+    out = tmp_path_factory.mktemp("demo") / "run"
+    config = tiny_config(out, tiny_gemma3_dir)
+    messages = []
+    summary = run(validate(config), log=messages.append)
+    return config, out, summary, messages
+
+
+def test_demo_writes_the_report_folder(demo_run):
+    _, out, _, _ = demo_run
+    for name in ("summary.json", "report.md", "samples.md", "sft_loss.png", "grpo_reward.png",
+                 "cross_modal_accuracy.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    report = (out / "report.md").read_text()
+    assert "+ GRPO text" in report and "Gemma 3 4B IT (base)" in report and "37.6 ± 4.2" in report
+    assert report.count("\n| ") >= 9  # header, three stages, five paper rows
+
+
+def test_summary_has_one_evaluation_per_stage(demo_run):
+    config, out, summary, _ = demo_run
+    saved = json.loads((out / "summary.json").read_text())
+    assert saved == json.loads(json.dumps(summary))
+    for stage in ("base", "sft", "grpo"):
+        for key in ("shell-text", "shell-image"):
+            entry = saved[stage][key]
+            assert entry["count"] == config["evaluation"]["limit"]
+            assert 0.0 <= entry["accuracy_ci_lower"] <= entry["accuracy"] <= entry["accuracy_ci_upper"] <= 1.0
+            assert saved["accuracy"][stage][key] == entry["accuracy"]
+    assert 0.0 <= saved["grpo_vs_sft_p"] <= 1.0
+    assert set(saved["seconds"]) == {"data", "model", "eval_base", "sft", "eval_sft", "grpo", "eval_grpo",
+                                     "report", "total"}
+    assert saved["seconds"]["total"] == pytest.approx(sum(v for k, v in saved["seconds"].items() if k != "total"),
+                                                      abs=0.2)
+
+
+def test_rerun_skips_complete_stages(demo_run):
+    config, out, summary, _ = demo_run
+    messages = []
+    again = run(validate(config), log=messages.append)
+    skipped = [m for m in messages if "already complete" in m]
+    assert len(skipped) == 7
+    assert again["accuracy"] == summary["accuracy"]
+
+
+def test_changed_grpo_settings_rerun_from_grpo(demo_run, tmp_path):
+    config, out, _, _ = demo_run
+    changed = json.loads(json.dumps(config))
+    changed["grpo"]["learning_rate"] = 5e-4
+    messages = []
+    run(validate(changed), log=messages.append)
+    running = [m.split(":")[0].split()[-1] for m in messages if m.endswith("running")]
+    assert running == ["grpo", "eval_grpo", "report"]
+
+
+def test_changed_evaluation_settings_only_reevaluate(demo_run):
+    config, _, _, _ = demo_run
+    changed = json.loads(json.dumps(config))
+    changed["evaluation"]["samples_per_stage"] = 1
+    run(validate(config), log=lambda message: None)  # back to the fixture's settings whatever ran before
+    messages = []
+    run(validate(changed), log=messages.append)
+    running = [m.split(":")[0].split()[-1] for m in messages if m.endswith("running")]
+    assert running == ["eval_base", "eval_sft", "eval_grpo", "report"]
+
+
+def test_cli_bad_config_is_one_error_line(tmp_path, capsys):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({"output_dir": str(tmp_path / "x"), "domain": "chess"}))
+    assert main(["--config", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ")
+    assert main(["--config", str(tmp_path / "missing.yaml")]) == 2
+    assert not (tmp_path / "x").exists()
+
+
+def test_config_rejects_paths_the_pipeline_owns(tmp_path):
+    config = tiny_config(tmp_path / "run", tmp_path / "model")
+    config["sft"]["output_dir"] = "elsewhere"
+    with pytest.raises(ConfigError, match="sft.output_dir"):
+        validate(config)
+    config = tiny_config(tmp_path / "run", tmp_path / "model")
+    config["evaluation"]["limit"] = 99
+    with pytest.raises(ConfigError, match="evaluation.limit"):
+        validate(config)
+
+
+def test_repo_demo_config_is_valid():
+    from pipeline.config import load_config
+
+    config = load_config("configs/demo.yaml")
+    assert config["evaluation"]["limit"] == 500 and config["grpo"]["num_generations"] == 8
+
+
+def test_mcnemar_worked_cases():
+    # 10 fixed, 2 broken: p = 2 * P(X <= 2 | n=12, 1/2) = 2 * (1 + 12 + 66) / 4096
+    before = [False] * 10 + [True] * 2 + [True] * 5
+    after = [True] * 10 + [False] * 2 + [True] * 5
+    result = mcnemar_exact(before, after)
+    assert (result["gained"], result["lost"], result["count"]) == (10, 2, 17)
+    assert result["p_value"] == pytest.approx(2 * 79 / 4096)
+    assert mcnemar_exact(after, before)["p_value"] == pytest.approx(result["p_value"])
+    # concordant pairs do not matter; no discordant pair means p = 1
+    assert mcnemar_exact([True, False], [True, False])["p_value"] == 1.0
+    # 6 vs 0: p = 2 / 64
+    assert mcnemar_exact([False] * 6, [True] * 6)["p_value"] == pytest.approx(2 / 64)
+    assert mcnemar_exact([False] * 30, [True] * 25 + [False] * 5)["p_value"] == pytest.approx(
+        binomtest(25, 25, 0.5).pvalue)
+
+
+def test_mcnemar_bad_input():
+    with pytest.raises(ValueError, match="length"):
+        mcnemar_exact([True], [True, False])
+    with pytest.raises(ValueError, match="different examples"):
+        paired_outcomes({"a": True}, {"b": True})
+    assert paired_outcomes({"a": True, "b": False}, {"b": True, "a": True}) == ([True, False], [True, True])
