@@ -35,6 +35,14 @@ class ScriptArguments:
     tiny_model_size: str = field(default="test", metadata={"help": "test or demo"})
     tiny_model_dir: str | None = field(
         default=None, metadata={"help": "where the tiny model is built (default runs/tiny_models/FAMILY_SIZE)"})
+    min_num_actions: int | None = field(
+        default=None, metadata={"help": "length curriculum: each demonstration is cut to a length drawn from "
+                                        "min_num_actions..num_actions (seeded by example_id); unset: all full length"})
+    stop_at_accuracy: float | None = field(
+        default=None, metadata={"help": "stop the warm-up once greedy validation accuracy reaches this (unset: never)"})
+    stop_check_every: int = field(default=20, metadata={"help": "steps between stop_at_accuracy checks"})
+    stop_check_examples: int = field(default=100, metadata={"help": "validation examples decoded per check"})
+    stop_check_max_new_tokens: int = field(default=256, metadata={"help": "generation budget per check example"})
 
     def validate(self) -> None:
         """Raise ValueError with one line saying what is wrong."""
@@ -52,6 +60,12 @@ class ScriptArguments:
             raise ValueError("give exactly one of dataset_path (a generated dataset) or official: true")
         if self.official and self.generate_data_if_missing:
             raise ValueError("generate_data_if_missing needs dataset_path, not the official data")
+        if self.min_num_actions is not None and not 1 <= self.min_num_actions <= self.num_actions:
+            raise ValueError(f"min_num_actions must be in 1..num_actions ({self.num_actions}), got {self.min_num_actions}")
+        if self.stop_at_accuracy is not None and not 0.0 < self.stop_at_accuracy <= 1.0:
+            raise ValueError(f"stop_at_accuracy must be in (0, 1], got {self.stop_at_accuracy}")
+        if self.stop_check_every < 1 or self.stop_check_examples < 1:
+            raise ValueError("stop_check_every and stop_check_examples must be >= 1")
         if self.tiny_model_family not in TINY_FAMILIES:
             raise ValueError(f"tiny_model_family must be one of {', '.join(TINY_FAMILIES)}")
         if self.tiny_model_size not in TINY_SIZES:

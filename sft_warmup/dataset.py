@@ -6,12 +6,13 @@ the loss on the completion (the assistant turn) only. Only the training split ma
 
 from __future__ import annotations
 
+import hashlib
 from typing import Iterable
 
 import datasets
 
 from data_gen.prompts import DEFAULT_STYLE, build_prompt, image_mask
-from data_gen.schema import select_prefixes
+from data_gen.schema import select_prefixes, truncate_row
 from sft_warmup.demonstrations import DEFAULT_DEMO_STYLE, make_demonstration
 
 TRAIN_SPLIT = "train"
@@ -47,13 +48,22 @@ def sft_example(row: dict, domain: str, demo_style: str = DEFAULT_DEMO_STYLE, mo
     }
 
 
+def curriculum_length(example_id: str, min_num_actions: int, num_actions: int) -> int:
+    """A demonstration's length under the length curriculum: uniform in min..max, fixed by the row's id."""
+    digest = hashlib.sha256(f"length\x00{example_id}".encode()).digest()
+    return min_num_actions + int.from_bytes(digest[:8], "big") % (num_actions - min_num_actions + 1)
+
+
 def build_sft_examples(rows: Iterable[dict], domain: str, *, num_actions: int, num_demonstrations: int | None,
                        demo_style: str = DEFAULT_DEMO_STYLE, modality: str = "text",
-                       image_fraction: float | None = None, images_for=None) -> datasets.Dataset:
+                       image_fraction: float | None = None, images_for=None,
+                       min_num_actions: int | None = None) -> datasets.Dataset:
     """The SFT dataset from training rows, selected as the benchmark selects (unique truncated prefixes).
 
     `images_for(index)` returns the action images of the index-th row; without it, rows carry their own
-    `image_actions` (or have them drawn). Images are fetched per chunk, after selection.
+    `image_actions` (or have them drawn). Images are fetched per chunk, after selection. With `min_num_actions`,
+    each selected row is then cut to its own curriculum length: short demonstrations teach the one-step update
+    that long ones chain, which a small model otherwise learns slowly.
     """
     indexed = ({**row, "_index": index} for index, row in enumerate(rows))
     selected = select_prefixes(indexed, num_actions, num_demonstrations)
@@ -64,6 +74,8 @@ def build_sft_examples(rows: Iterable[dict], domain: str, *, num_actions: int, n
         for row in selected[start:start + _CHUNK]:
             if images_for is not None and modality != "text":
                 row = {**row, "image_actions": list(images_for(row["_index"]))[:num_actions]}
+            if min_num_actions is not None:
+                row = truncate_row(row, curriculum_length(str(row["example_id"]), min_num_actions, num_actions))
             examples.append(sft_example(row, domain, demo_style, modality, image_fraction))
         chunks.append(datasets.Dataset.from_list(examples, features=features))
     if not chunks:
@@ -74,7 +86,7 @@ def build_sft_examples(rows: Iterable[dict], domain: str, *, num_actions: int, n
 def build_sft_dataset(domain: str, *, dataset_path: str | None, split: str = TRAIN_SPLIT, num_actions: int = 10,
                       num_demonstrations: int | None = 1000, demo_style: str = DEFAULT_DEMO_STYLE,
                       modality: str = "text", image_fraction: float | None = None,
-                      image_size: int | None = None) -> datasets.Dataset:
+                      image_size: int | None = None, min_num_actions: int | None = None) -> datasets.Dataset:
     """Load the training split (ours at `dataset_path`, or the official one when None) and build the SFT dataset."""
     if split != TRAIN_SPLIT:
         raise ValueError(f"demonstrations come from the train split only, not {split!r}")
@@ -88,4 +100,4 @@ def build_sft_dataset(domain: str, *, dataset_path: str | None, split: str = TRA
         images_for = lambda index: image_rows[index]["image_actions"]  # noqa: E731
     return build_sft_examples(text_rows, domain, num_actions=num_actions, num_demonstrations=num_demonstrations,
                               demo_style=demo_style, modality=modality, image_fraction=image_fraction,
-                              images_for=images_for)
+                              images_for=images_for, min_num_actions=min_num_actions)

@@ -65,6 +65,7 @@ def prepare(script_args: ScriptArguments, training_args: SFTConfig, model_args: 
         script_args.domain, dataset_path=dataset_path, num_actions=script_args.num_actions,
         num_demonstrations=script_args.num_demonstrations, demo_style=script_args.demo_style,
         modality=script_args.modality, image_fraction=script_args.image_fraction, image_size=script_args.image_size,
+        min_num_actions=script_args.min_num_actions,
     )
     with training_args.main_process_first(desc="preparing the model", local=True):
         model_path = ensure_model(script_args, model_args)
@@ -92,8 +93,15 @@ def train(script_args: ScriptArguments, training_args: SFTConfig, model_args: Mo
 
         config = {"script": asdict(script_args), "training": training_args.to_dict(), "model": asdict(model_args)}
         write_run_info(training_args.output_dir, config, dataset=dataset)  # what produced the warmed-up model
+    callbacks = []
+    if script_args.stop_at_accuracy is not None:
+        from sft_warmup.early_stop import AccuracyStop
+
+        dataset_path = None if script_args.official else script_args.dataset_path
+        callbacks.append(AccuracyStop.from_script_args(script_args, processor, dataset_path,
+                                                       training_args.output_dir))
     trainer = SFTTrainer(model=model, args=training_args, train_dataset=dataset, processing_class=processor,
-                         peft_config=lora_config_from_args(model_args))
+                         peft_config=lora_config_from_args(model_args), callbacks=callbacks)
     trainer.train()
     save_final_model(trainer, processor, training_args.output_dir)
     return training_args.output_dir

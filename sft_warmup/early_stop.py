@@ -1,0 +1,66 @@
+"""Stop the warm-up once it tracks well enough, and leave the rest of the task to GRPO.
+
+A warm-up that stops too early gives GRPO groups with no reward spread; one that solves the task leaves GRPO
+nothing to do. Where that boundary lies depends on the model and the seed, so the warm-up can watch greedy
+accuracy on the validation split (never the test split) and stop as soon as it reaches a threshold.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+
+from transformers import TrainerCallback
+
+logger = logging.getLogger(__name__)
+LOG_FILE = "warmup_checks.jsonl"
+
+
+class AccuracyStop(TrainerCallback):
+    """Every `every` steps, decode `prompts` greedily; stop training once accuracy >= `threshold`."""
+
+    def __init__(self, prompts: list[dict], targets: list, domain: str, processor, *, threshold: float,
+                 every: int, max_new_tokens: int, output_dir: str):
+        self.prompts, self.targets, self.domain, self.processor = prompts, targets, domain, processor
+        self.threshold, self.every, self.max_new_tokens = threshold, every, max_new_tokens
+        self.path = os.path.join(output_dir, LOG_FILE)
+        self.stopped_at: int | None = None
+
+    @classmethod
+    def from_script_args(cls, script_args, processor, dataset_path: str | None, output_dir: str) -> AccuracyStop:
+        from data_gen.loader import load_split
+        from data_gen.prompts import DEFAULT_STYLE, build_prompt
+        from data_gen.schema import select_prefixes
+
+        images = script_args.modality != "text"
+        rows = load_split(script_args.domain, path=dataset_path, split="validation", images=images,
+                          image_size=script_args.image_size)
+        selected = select_prefixes(rows, script_args.num_actions, min(script_args.stop_check_examples, len(rows)))
+        prompts = [build_prompt(row, script_args.domain, style=DEFAULT_STYLE, modality=script_args.modality,
+                                image_fraction=script_args.image_fraction) for row in selected]
+        return cls(prompts, [(row["final_state"], row["initial_state"]) for row in selected], script_args.domain,
+                   processor, threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
+                   max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir)
+
+    def accuracy(self, model) -> float:
+        from evaluation.generate import generate_responses
+        from rewards.scoring import aggregate, score_example
+
+        responses = generate_responses(model, self.processor, self.prompts, max_new_tokens=self.max_new_tokens,
+                                       batch_size=64, progress=False)
+        scores = [score_example(self.domain, response, target, initial)
+                  for response, (target, initial) in zip(responses, self.targets)]
+        return aggregate(self.domain, scores)["accuracy"]
+
+    def on_step_end(self, args, state, control, model=None, **kwargs):
+        if state.global_step % self.every or not state.is_world_process_zero:
+            return
+        accuracy = self.accuracy(model)
+        with open(self.path, "a") as handle:
+            handle.write(json.dumps({"step": state.global_step, "accuracy": accuracy, "count": len(self.prompts)}) + "\n")
+        if accuracy >= self.threshold:
+            self.stopped_at = state.global_step
+            logger.warning("warm-up stopped at step %d: validation accuracy %.3f >= %.3f",
+                           state.global_step, accuracy, self.threshold)
+            control.should_training_stop = True

@@ -1,0 +1,84 @@
+"""The warm-up's length curriculum and its accuracy-based stop."""
+
+import json
+from types import SimpleNamespace
+
+import pytest
+
+from data_gen.loader import load_split
+from rewards import REWARDS
+from sft_warmup.config import ScriptArguments
+from sft_warmup.dataset import build_sft_examples, curriculum_length
+from sft_warmup.early_stop import LOG_FILE, AccuracyStop
+
+
+def test_curriculum_lengths_are_fixed_by_the_id_and_cover_the_range():
+    lengths = [curriculum_length(f"row-{i}", 2, 6) for i in range(400)]
+    assert lengths == [curriculum_length(f"row-{i}", 2, 6) for i in range(400)]
+    assert set(lengths) == {2, 3, 4, 5, 6}
+    assert curriculum_length("x", 4, 4) == 4
+
+
+def test_curriculum_demonstrations_end_at_their_own_length_and_score_one(shell_dataset_dir):
+    rows = load_split("shell", str(shell_dataset_dir), "train", images=False)
+    data = build_sft_examples(rows, "shell", num_actions=10, num_demonstrations=30, min_num_actions=1)
+    lengths = set()
+    for example in data:
+        answer = example["completion"][0]["content"]
+        moves = [line for line in answer.splitlines() if line.startswith("Move ")]
+        lengths.add(len(moves))
+        prompt = example["prompt"][0]["content"][0]["text"]
+        listed = prompt.split("Here are the moves played:\n", 1)[1].split("\n\n", 1)[0].splitlines()
+        assert len(listed) == len(moves)
+        assert REWARDS["shell_binary"]([answer], final_state=[example["final_state"]]) == [1.0]
+    assert len(lengths) > 3 and max(lengths) <= 10
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("min_num_actions", 0, "min_num_actions"), ("min_num_actions", 11, "min_num_actions"),
+    ("stop_at_accuracy", 1.5, "stop_at_accuracy"), ("stop_check_every", 0, "stop_check_every"),
+])
+def test_bad_curriculum_or_stop_settings_name_the_field(field, value, message):
+    args = ScriptArguments(dataset_path="data/x", num_actions=10, **{field: value})
+    with pytest.raises(ValueError, match=message):
+        args.validate()
+
+
+def _stop(shell_dataset_dir, tmp_path, threshold, processor=None):
+    args = ScriptArguments(dataset_path=str(shell_dataset_dir), num_actions=10, stop_at_accuracy=threshold,
+                           stop_check_every=5, stop_check_examples=4, stop_check_max_new_tokens=8)
+    return AccuracyStop.from_script_args(args, processor, str(shell_dataset_dir), str(tmp_path))
+
+
+def test_stop_check_decodes_validation_prompts_and_keeps_training_below_the_threshold(
+        shell_dataset_dir, tiny_gemma3_dir, tmp_path):
+    from models.loading import load_model_and_processor
+
+    model, processor = load_model_and_processor(tiny_gemma3_dir)
+    stop = _stop(shell_dataset_dir, tmp_path, 0.5, processor)
+    from data_gen.schema import select_prefixes
+
+    expected = select_prefixes(load_split("shell", str(shell_dataset_dir), "validation", images=False), 10, 4)
+    assert stop.targets == [(row["final_state"], row["initial_state"]) for row in expected]
+    assert len(stop.prompts) == 4
+    control = SimpleNamespace(should_training_stop=False)
+    state = SimpleNamespace(global_step=5, is_world_process_zero=True)
+    stop.on_step_end(None, state, control, model=model)
+    line = json.loads((tmp_path / LOG_FILE).read_text())
+    assert line == {"step": 5, "accuracy": 0.0, "count": 4}  # a random model answers nothing parseable
+    assert control.should_training_stop is False and stop.stopped_at is None
+    state.global_step = 6  # not a check step: nothing decoded, nothing logged
+    stop.on_step_end(None, state, control, model=model)
+    assert len((tmp_path / LOG_FILE).read_text().splitlines()) == 1
+
+
+def test_reaching_the_threshold_stops_training(shell_dataset_dir, tmp_path):
+    class Measured(AccuracyStop):
+        def accuracy(self, model):
+            return 0.75
+
+    stop = _stop(shell_dataset_dir, tmp_path, 0.7)
+    stop.__class__ = Measured
+    control = SimpleNamespace(should_training_stop=False)
+    stop.on_step_end(None, SimpleNamespace(global_step=10, is_world_process_zero=True), control, model=None)
+    assert control.should_training_stop is True and stop.stopped_at == 10
