@@ -87,8 +87,8 @@ def sft_config(config: dict, paths: Paths) -> dict:
     return {**config["sft"], "model_name_or_path": str(paths.model), "dataset_path": str(paths.data),
             "output_dir": str(paths.sft), "domain": DOMAIN, "modality": config["trained_modality"],
             "num_actions": data["num_actions"], "image_size": data["image_size"], "seed": config["seed"],
-            # one checkpoint holding trainer_state.json (the loss curve); the model itself is saved in output_dir
-            "save_strategy": "epoch", "save_total_limit": 1, "save_only_model": True}
+            # the model and trainer_state.json (the loss curve) are saved in output_dir itself
+            "save_strategy": "no"}
 
 
 def grpo_config(config: dict, paths: Paths) -> dict:
@@ -130,7 +130,9 @@ def train_grpo(config: dict, paths: Paths) -> None:
 
 
 def trainer_log(run_dir: Path) -> list[dict]:
-    """log_history of the last checkpoint under a trainer's output folder ([] when there is none)."""
+    """log_history of a trainer's output folder, or of its last checkpoint ([] when there is none)."""
+    if (run_dir / "trainer_state.json").is_file():
+        return json.loads((run_dir / "trainer_state.json").read_text()).get("log_history", [])
     states = sorted(run_dir.glob("checkpoint-*/trainer_state.json"), key=lambda p: int(p.parent.name.split("-")[1]))
     if not states:
         return []

@@ -104,6 +104,8 @@ def train(script_args: ScriptArguments, training_args: SFTConfig, model_args: Mo
                          peft_config=lora_config_from_args(model_args), callbacks=callbacks)
     trainer.train()
     save_final_model(trainer, processor, training_args.output_dir)
+    if trainer.is_world_process_zero():  # the loss curve, also when no checkpoint was written or training stopped early
+        trainer.state.save_to_json(os.path.join(training_args.output_dir, "trainer_state.json"))
     return training_args.output_dir
 
 
