@@ -17,8 +17,15 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 RETRY_STATUS = {408, 409, 425, 429, 500, 502, 503, 504}
 
 
+AUTH_STATUS = {401, 403}
+
+
 class RequestFailed(RuntimeError):
     """A request that still failed after all retries (or failed in a way retrying cannot fix)."""
+
+
+class AuthRejected(RequestFailed):
+    """The server refused the credentials: every other request would fail the same way, so the run stops."""
 
 
 def image_data_url(image) -> str:
@@ -67,6 +74,7 @@ class OpenAIBackend:
     ):
         self.url = base_url.rstrip("/") + "/chat/completions"
         self.model = model
+        self.api_key_env = api_key_env
         self.api_key = os.environ.get(api_key_env) if api_key_env else None
         self.concurrency = max(1, concurrency)
         self.max_retries = max_retries
@@ -80,6 +88,15 @@ class OpenAIBackend:
         request = urllib.request.Request(self.url, data=json.dumps(body).encode("utf-8"), headers=headers)
         with urllib.request.urlopen(request, timeout=self.timeout_s) as response:
             return json.loads(response.read().decode("utf-8"))
+
+    def _auth_message(self, code: int, detail: str) -> str:
+        if not self.api_key_env:
+            hint = "no API key is sent (api_key_env is off); name the variable that holds one with --api-key-env"
+        elif not self.api_key:
+            hint = f"${self.api_key_env} is not set; export it, or name another variable with --api-key-env"
+        else:
+            hint = f"the key in ${self.api_key_env} was refused"
+        return f"HTTP {code} from {self.url}: {hint} ({detail.strip()[:120] or 'no detail'})"
 
     def complete(self, prompt: dict, max_new_tokens: int) -> str:
         body = {
@@ -95,6 +112,8 @@ class OpenAIBackend:
                 return reply["choices"][0]["message"].get("content") or ""
             except urllib.error.HTTPError as error:
                 detail = error.read()[:300].decode("utf-8", "replace")
+                if error.code in AUTH_STATUS:
+                    raise AuthRejected(self._auth_message(error.code, detail)) from None
                 if error.code not in RETRY_STATUS or attempt == self.max_retries:
                     raise RequestFailed(f"HTTP {error.code} from {self.url}: {detail}") from None
                 retry_after = error.headers.get("Retry-After") if error.headers else None
@@ -116,7 +135,9 @@ class OpenAIBackend:
         on_batch: Callable[[list[int], list], None] | None = None,
         progress: bool = True,
     ) -> list:
-        """Completions in input order; a prompt whose request failed gets its RequestFailed instead of a str."""
+        """Completions in input order; a prompt whose request failed gets its RequestFailed instead of a str.
+
+        AuthRejected is raised instead, after the requests in flight end: answers already saved stay saved."""
         from tqdm.auto import tqdm
 
         results: list = [None] * len(prompts)
@@ -128,6 +149,10 @@ class OpenAIBackend:
                 i = futures[future]
                 try:
                     results[i] = future.result()
+                except AuthRejected:
+                    for pending in futures:
+                        pending.cancel()
+                    raise
                 except RequestFailed as error:
                     results[i] = error
                 if on_batch is not None:

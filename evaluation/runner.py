@@ -8,6 +8,7 @@ from pathlib import Path
 
 import datasets
 
+from evaluation.openai_backend import AuthRejected
 from evaluation.perception import fallback_action_text, image_digest, parse_perceived_action, perception_summary
 from evaluation.responses import ResponseFileError, ResponseStore
 from evaluation.settings import FEW_SHOT_COUNT, PERCEPTION_MAX_NEW_TOKENS, Setting, default_max_new_tokens, file_stem
@@ -419,7 +420,10 @@ def run(config: dict, *, resume: bool = False, backend=None) -> dict:
     for key, setting in settings.items():
         rows = selections[(setting.domain, setting.num_actions)]
         few = few_shot.get((setting.domain, setting.num_actions))
-        SettingRun(key, setting, rows, stores[key], backend, data, config, few).run()
+        try:
+            SettingRun(key, setting, rows, stores[key], backend, data, config, few).run()
+        except AuthRejected as error:  # answers saved so far stay; --resume goes on from them
+            raise EvaluationError(str(error)) from None
     return write_outputs(out_dir, config, settings, stores)
 
 

@@ -22,8 +22,9 @@ class FakeChatServer:
     """Answers shell prompts deterministically: right when the initial state is odd, wrong otherwise; image
     prompts get FINAL ANSWER: 1 and perception prompts `1 swap 2`. The first request fails with a 500."""
 
-    def __init__(self, fail_first=1, always_fail=False):
-        self.requests, self.failures_left, self.always_fail = [], fail_first, always_fail
+    def __init__(self, fail_first=1, always_fail=False, status=500):
+        self.requests, self.failures_left, self.always_fail, self.status = [], fail_first, always_fail, status
+        self.refuse_after = None  # answer this many requests, then fail every later one
         self.lock = threading.Lock()
         server = self
 
@@ -35,11 +36,13 @@ class FakeChatServer:
                 body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
                 with server.lock:
                     server.requests.append((self.path, self.headers.get("Authorization"), body))
-                    fail = server.always_fail or server.failures_left > 0 or len(server.requests) > MAX_REQUESTS
+                    fail = (server.always_fail or server.failures_left > 0 or len(server.requests) > MAX_REQUESTS
+                            or (server.refuse_after is not None and len(server.requests) > server.refuse_after))
                     server.failures_left -= 1
                 if fail:
-                    self.send_response(500)
+                    self.send_response(server.status)
                     self.end_headers()
+                    self.wfile.write(b'{"error": "refused"}')
                     return
                 payload = json.dumps({"choices": [{"message": {"role": "assistant", "content": server.answer(body)}}]})
                 self.send_response(200)
@@ -126,3 +129,24 @@ def test_failed_requests_are_recorded_then_retried_on_resume(tmp_path, shell_dat
     assert summary["shell-text"]["failed_count"] == 0 and summary["shell-text"]["count"] == 3
     records = read_records(out / "responses" / "shell-text.jsonl")[0]
     assert len(records) == 6 and all(r["finished"] for r in records[3:])
+
+
+def test_refused_key_stops_the_run_with_one_error_and_resume_goes_on(tmp_path, shell_dataset_dir, monkeypatch):
+    monkeypatch.delenv("MET_TEST_KEY", raising=False)
+    out = tmp_path / "run"
+    with FakeChatServer(fail_first=0, status=401) as server:
+        config = _config(out, shell_dataset_dir, server.url, "--modalities", "text", "--limit", "8",
+                         "--api-key-env", "MET_TEST_KEY")
+        backend = OpenAIBackend(server.url, "m", api_key_env="MET_TEST_KEY", concurrency=1, max_retries=3,
+                                backoff_s=0.01)
+        server.refuse_after = 2
+        with pytest.raises(runner.EvaluationError, match=r"HTTP 401 .*\$MET_TEST_KEY is not set"):
+            runner.run(config, backend=backend)
+        server.refuse_after = None
+        # the refusal is not retried, and of the five examples left only the one already in flight was sent
+        sent = len(server.requests)
+        assert sent in (3, 4)
+        assert not (out / "summary.json").exists()
+        summary = runner.run(config, resume=True, backend=backend)
+    assert summary["shell-text"]["count"] == 8 and summary["shell-text"].get("failed_count", 0) == 0
+    assert len(server.requests) == sent + 6  # the two answers saved before the refusal were kept
