@@ -22,12 +22,18 @@ evaluation:
   limit: 500               # test examples per modality (official selection rule)
   modalities: [text, image]
   batch_size: 100
-  max_new_tokens: 160      # a ten-swap trace is ~115 tokens; a random model never stops on its own
+  max_new_tokens: 128      # a ten-swap trace is ~106 tokens; a random model never stops on its own
   samples_per_stage: 3
 
 sft:
-  num_demonstrations: 4500 # between too few (GRPO gets no reward spread) and enough to solve the task (nothing left)
-  demo_style: track
+  num_demonstrations: 6000 # enough to learn the task in 3 epochs; the accuracy stop below ends it earlier
+  demo_style: transcribe-then-track  # each swap restated, then the new ball position (the default style)
+  min_num_actions: 1       # lengths 1-10: the one-swap update first, then chains of it
+  stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO; with seed 0
+                           # it sits near chance (~33%) from step 70 to 400, then climbs; it stops at step 510 (86%)
+  stop_check_every: 10
+  stop_check_examples: 100
+  stop_check_max_new_tokens: 128
   dtype: float32
   attn_implementation: sdpa  # ~1.3x faster than eager on CPU; text sequences stay inside the 512-token window
   num_train_epochs: 3
@@ -48,13 +54,13 @@ grpo:
   dtype: float32
   attn_implementation: sdpa
   optim: adafactor
-  learning_rate: 5.0e-4
+  learning_rate: 5.0e-5    # Adafactor's first updates move every weight by about +-lr: 5e-4 wrecks the warm-up in one step
   lr_scheduler_type: constant
   warmup_steps: 0
   per_device_train_batch_size: 32    # 4 prompts x 8 completions per step
   gradient_accumulation_steps: 1
   num_generations: 8
-  max_steps: 150
+  max_steps: 60
   beta: 0.0                # no reference model: saves a forward pass per step
   loss_type: dapo
   scale_rewards: group
@@ -71,9 +77,9 @@ grpo:
   log_completions: false
   num_samples_to_save: 2
   cross_modal_eval: true
-  eval_every_steps: 50
+  eval_every_steps: 20
   eval_num_examples: 64
   eval_modalities: [text, image]
-  eval_max_new_tokens: 160
+  eval_max_new_tokens: 128
   eval_batch_size: 64
   cross_modal_eval_on_start: true

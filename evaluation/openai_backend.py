@@ -141,10 +141,21 @@ class OpenAIBackend:
         from tqdm.auto import tqdm
 
         results: list = [None] * len(prompts)
+        refused: list[AuthRejected] = []  # set by the first refusal; queued requests then are not sent
+
+        def request(prompt: dict) -> str:
+            if refused:
+                raise refused[0]
+            try:
+                return self.complete(prompt, max_new_tokens)
+            except AuthRejected as error:
+                refused.append(error)
+                raise
+
         with ThreadPoolExecutor(max_workers=self.concurrency) as pool, tqdm(
             total=len(prompts), desc="requests", unit="ex", disable=not progress
         ) as bar:
-            futures = {pool.submit(self.complete, prompt, max_new_tokens): i for i, prompt in enumerate(prompts)}
+            futures = {pool.submit(request, prompt): i for i, prompt in enumerate(prompts)}
             for future in as_completed(futures):
                 i = futures[future]
                 try:

@@ -73,15 +73,66 @@ def _curve(log: list[dict], key: str) -> tuple[list, list]:
     return [p[0] for p in points], [p[1] for p in points]
 
 
+def accuracy_figure(path: Path, summaries: dict, trained: str, modalities: list[str]) -> Path:
+    """Grouped bars: accuracy per stage and modality with 95% intervals, the trained modality marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.4), dpi=150)
+    width = 0.8 / len(modalities)
+    for k, modality in enumerate(modalities):
+        xs, ys, errors = [], [], [[], []]
+        for i, stage in enumerate(EVAL_NAMES):
+            entry = summaries[stage].get(f"{DOMAIN}-{modality}")
+            if not entry:
+                continue
+            xs.append(i + (k - (len(modalities) - 1) / 2) * width)
+            ys.append(100 * entry["accuracy"])
+            # max(0, ...): the Wilson bounds of 0% or 100% can miss the point by a rounding error
+            errors[0].append(max(0.0, 100 * (entry["accuracy"] - entry["accuracy_ci_lower"])))
+            errors[1].append(max(0.0, 100 * (entry["accuracy_ci_upper"] - entry["accuracy"])))
+        label = f"{modality} ({'trained' if modality == trained else 'held out'})"
+        bars = ax.bar(xs, ys, width, yerr=errors, capsize=3, label=label)
+        ax.bar_label(bars, fmt="%.1f", fontsize=7, padding=2)
+    ax.axhline(100 / 3, color="grey", linestyle=":", linewidth=1, label="random shell")
+    ax.set_xticks(range(len(EVAL_NAMES)), ["base", "SFT warm-up", "GRPO"])
+    ax.set(ylabel="accuracy (%)", ylim=(0, 109), title="Shell Game, test split (95% intervals)")
+    ax.legend(frameon=False, fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def warmup_checks(paths: Paths) -> list[dict]:
+    from grpo.report import read_eval_lines
+    from sft_warmup.early_stop import LOG_FILE
+
+    return read_eval_lines(str(paths.sft / LOG_FILE))
+
+
+def _moving_average(xy: tuple[list, list], window: int = 10) -> tuple[list, list]:
+    """Trailing mean over `window` points: a step's reward comes from only a few prompts."""
+    xs, ys = xy
+    return xs, [sum(ys[max(0, i - window + 1):i + 1]) / (i + 1 - max(0, i - window + 1)) for i in range(len(ys))]
+
+
 def write_curves(paths: Paths) -> list[Path]:
     from grpo.report import EVAL_LOG_NAME, read_eval_lines
 
     sft_log, grpo_log = trainer_log(paths.sft), trainer_log(paths.grpo)
+    checks = warmup_checks(paths)
     written = [
         _figure(paths.root / "sft_loss.png", "SFT warm-up", "step", "training loss", {"loss": _curve(sft_log, "loss")}),
+        _figure(paths.root / "sft_validation_accuracy.png", "SFT warm-up: greedy validation accuracy", "step",
+                "accuracy", {"accuracy": ([c["step"] for c in checks], [c["accuracy"] for c in checks])},
+                ylim=(-0.02, 1.02)),
         _figure(paths.root / "grpo_reward.png", "GRPO", "step", "fraction",
-                {"mean reward": _curve(grpo_log, "reward"),
-                 "groups with zero reward spread": _curve(grpo_log, "frac_reward_zero_std")}, ylim=(-0.02, 1.02)),
+                {"mean reward (10-step mean)": _moving_average(_curve(grpo_log, "reward")),
+                 "groups with zero reward spread (10-step mean)":
+                     _moving_average(_curve(grpo_log, "frac_reward_zero_std"))}, ylim=(-0.02, 1.02)),
     ]
     lines = read_eval_lines(str(paths.grpo / EVAL_LOG_NAME)) if (paths.grpo / EVAL_LOG_NAME).exists() else []
     by_modality: dict[str, tuple[list, list]] = {}
@@ -94,7 +145,7 @@ def write_curves(paths: Paths) -> list[Path]:
     return [path for path in written if path]
 
 
-def write_samples(paths: Paths, modalities: list[str], count: int) -> Path:
+def write_samples(paths: Paths, modalities: list[str], count: int, trained: str) -> Path:
     parts = ["# Sample completions (greedy, test split)", ""]
     for stage in EVAL_NAMES:
         for modality in modalities:
@@ -104,9 +155,25 @@ def write_samples(paths: Paths, modalities: list[str], count: int) -> Path:
                 parts += [f"`{sample['example_id']}`: start {sample['initial_state']}, moves "
                           f"{', '.join(sample['actions'] or [])}; target {sample['target']} ({verdict})", "",
                           "```", sample["response"].strip() or "(empty)", "```", ""]
+    parts += _fixed_by_grpo(paths, trained, count)
     path = paths.root / "samples.md"
     path.write_text("\n".join(parts))
     return path
+
+
+def _fixed_by_grpo(paths: Paths, trained: str, count: int) -> list[str]:
+    """The first examples that the warm-up got wrong and GRPO right, both answers side by side."""
+    key = f"{DOMAIN}-{trained}"
+    before = {s["example_id"]: s for s in sample_responses(paths, "sft", key, None)}
+    fixed = [s for s in sample_responses(paths, "grpo", key, None)
+             if s["correct"] and s["example_id"] in before and not before[s["example_id"]]["correct"]][:count]
+    parts = [f"## Fixed by GRPO ({trained} actions)", ""]
+    for sample in fixed:
+        parts += [f"`{sample['example_id']}`: start {sample['initial_state']}, moves {', '.join(sample['actions'] or [])}; "
+                  f"target {sample['target']}", "", "after the warm-up:", "", "```",
+                  before[sample["example_id"]]["response"].strip() or "(empty)", "```", "", "after GRPO:", "", "```",
+                  sample["response"].strip() or "(empty)", "```", ""]
+    return parts if fixed else []
 
 
 def build_summary(config: dict, paths: Paths) -> dict:
@@ -127,8 +194,17 @@ def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
     summary = build_summary(config, paths)
     modalities = config["evaluation"]["modalities"]
     trained = config["trained_modality"]
+    figure = accuracy_figure(paths.root / "accuracy.png", {s: summary[s] for s in EVAL_NAMES}, trained, modalities)
     curves = write_curves(paths)
-    write_samples(paths, modalities, config["evaluation"]["samples_per_stage"])
+    checks = warmup_checks(paths)
+    stop = ""
+    if checks:
+        last, threshold = checks[-1], config["sft"].get("stop_at_accuracy")
+        reached = threshold is not None and last["accuracy"] >= threshold
+        stop = (f"The warm-up {'stopped' if reached else 'ran to the end without reaching its stop accuracy; last check'}"
+                f" at step {last['step']}: {100 * last['accuracy']:.0f}% greedy accuracy on {last['count']} "
+                "validation examples.")
+    write_samples(paths, modalities, config["evaluation"]["samples_per_stage"], trained)
     test = summary["grpo_vs_sft"]
     n = config["evaluation"]["limit"]
     lines = [
@@ -145,7 +221,11 @@ def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
         "",
         "The paper's rows are Gemma 3 4B IT trained with GRPO on the official data, shown for scale.",
         "",
+        f"![accuracy]({figure.name})",
+        "",
         "## Training curves",
+        "",
+        stop,
         "",
         *[f"![{path.stem}]({path.name})" for path in curves],
         "",
@@ -155,6 +235,7 @@ def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
         "",
         "| Stage | Seconds |", "|---|---|",
         *[f"| {stage} | {value:.1f} |" for stage, value in seconds.items() if stage != "report"],
+        f"| total (before the report) | {sum(v for k, v in seconds.items() if k != 'report'):.1f} |",
         "",
     ]
     (paths.root / "report.md").write_text("\n".join(lines))

@@ -150,7 +150,8 @@ def outcomes(paths: Paths, stage: str, key: str) -> dict[str, bool]:
             for _, r in sorted(latest.items())}
 
 
-def sample_responses(paths: Paths, stage: str, key: str, count: int) -> list[dict]:
+def sample_responses(paths: Paths, stage: str, key: str, count: int | None) -> list[dict]:
+    """The first `count` (None: all) scored responses of one evaluated setting, in selection order."""
     from evaluation.responses import read_records
     from evaluation.settings import file_stem
 

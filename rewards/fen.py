@@ -11,6 +11,8 @@ from functools import lru_cache
 
 import chess
 
+# a8, b8, ..., h1: the order in which a FEN lists squares (python-chess 1.x named it SQUARES_180)
+FEN_ORDER = tuple(chess.square_mirror(square) for square in chess.SQUARES)
 _CACHE_SIZE = 1 << 16
 
 # Piece placement -> 64 characters (a8..h8, a7..h7, ..., a1..h1; "." for an empty square).
@@ -92,7 +94,7 @@ def placement_squares(placement: str) -> str | None:
         board = chess.BaseBoard(placement)
     except Exception:
         return None
-    return "".join(piece.symbol() if (piece := board.piece_at(sq)) else "." for sq in chess.SQUARES_180)
+    return "".join(piece.symbol() if (piece := board.piece_at(sq)) else "." for sq in FEN_ORDER)
 
 
 def fen_squares(fen) -> str | None:

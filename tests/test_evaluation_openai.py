@@ -143,10 +143,9 @@ def test_refused_key_stops_the_run_with_one_error_and_resume_goes_on(tmp_path, s
         with pytest.raises(runner.EvaluationError, match=r"HTTP 401 .*\$MET_TEST_KEY is not set"):
             runner.run(config, backend=backend)
         server.refuse_after = None
-        # the refusal is not retried, and of the five examples left only the one already in flight was sent
-        sent = len(server.requests)
-        assert sent in (3, 4)
+        # the refusal is not retried, and none of the five examples still queued is sent
+        assert len(server.requests) == 3
         assert not (out / "summary.json").exists()
         summary = runner.run(config, resume=True, backend=backend)
     assert summary["shell-text"]["count"] == 8 and summary["shell-text"].get("failed_count", 0) == 0
-    assert len(server.requests) == sent + 6  # the two answers saved before the refusal were kept
+    assert len(server.requests) == 3 + 6  # the two answers saved before the refusal were kept

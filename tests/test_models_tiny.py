@@ -104,7 +104,7 @@ def test_complete_folder_is_reused_and_unfinished_one_rebuilt(tiny_gemma3_dir, t
     assert [p.name for p in tmp_path.iterdir()] == ["half"]  # no staging folder left behind
 
 
-def test_demo_size_is_a_few_million_parameters(tmp_path):
+def test_demo_size_is_about_a_million_parameters(tmp_path):
     from transformers import AutoModelForImageTextToText
 
     from models.tiny import _BUILDERS, TEXT_SIZES, VISION_SIZES, _tokens
@@ -116,7 +116,8 @@ def test_demo_size_is_a_few_million_parameters(tmp_path):
     config, _ = _BUILDERS["gemma3"](tok, TEXT_SIZES["demo"], VISION_SIZES["demo"])
     with torch.device("meta"):
         demo = AutoModelForImageTextToText.from_config(config)
-    assert 2_000_000 < sum(p.numel() for p in demo.parameters()) < 10_000_000
+    # 4 layers x 128: big enough to learn ten-swap tracking on a CPU in minutes, small enough to train there
+    assert 1_000_000 < sum(p.numel() for p in demo.parameters()) < 3_000_000
 
 
 @pytest.mark.parametrize(

@@ -20,7 +20,8 @@ def tiny_config(out_dir, model_dir) -> dict:
                        "samples_per_stage": 2},
         "sft": {"num_demonstrations": 16, "demo_style": "track", "dtype": "float32", "max_steps": 2,
                 "per_device_train_batch_size": 8, "learning_rate": 1e-3, "logging_steps": 1, "bf16": False,
-                "use_cpu": True, "report_to": [], "disable_tqdm": True},
+                "use_cpu": True, "report_to": [], "disable_tqdm": True, "stop_at_accuracy": 1.0,
+                "stop_check_every": 1, "stop_check_examples": 2, "stop_check_max_new_tokens": 8},
         "grpo": {"num_train_trajectories": 16, "dtype": "float32", "learning_rate": 1e-3, "max_steps": 3,
                  "per_device_train_batch_size": 8, "num_generations": 8, "beta": 0.0, "max_completion_length": 8,
                  "temperature": 1.0, "bf16": False, "use_cpu": True, "logging_steps": 1, "report_to": [],
@@ -41,10 +42,13 @@ def demo_run(tmp_path_factory, tiny_gemma3_dir):
 
 def test_demo_writes_the_report_folder(demo_run):
     _, out, _, _ = demo_run
-    for name in ("summary.json", "report.md", "samples.md", "sft_loss.png", "grpo_reward.png",
-                 "cross_modal_accuracy.png"):
+    for name in ("summary.json", "report.md", "samples.md", "accuracy.png", "sft_loss.png",
+                 "sft_validation_accuracy.png", "grpo_reward.png", "cross_modal_accuracy.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     report = (out / "report.md").read_text()
+    assert "![accuracy](accuracy.png)" in report
+    # two checks ran (every step of two) and none reached 100%, so the warm-up ran to its end
+    assert "ran to the end without reaching its stop accuracy; last check at step 2" in report
     assert "+ GRPO text" in report and "Gemma 3 4B IT (base)" in report and "37.6 ± 4.2" in report
     assert report.count("\n| ") >= 9  # header, three stages, five paper rows
 
@@ -146,3 +150,23 @@ def test_mcnemar_bad_input():
     with pytest.raises(ValueError, match="different examples"):
         paired_outcomes({"a": True}, {"b": True})
     assert paired_outcomes({"a": True, "b": False}, {"b": True, "a": True}) == ([True, False], [True, True])
+
+
+def test_samples_show_the_examples_grpo_fixed(tmp_path):
+    from pipeline.report import write_samples
+    from pipeline.stages import Paths
+
+    paths = Paths(tmp_path / "run")
+    correct = {"sft": [True, False, False, True], "grpo": [True, True, False, True]}
+    for stage in ("base", "sft", "grpo"):
+        folder = paths.eval_dir(stage) / "responses"
+        folder.mkdir(parents=True)
+        lines = [json.dumps({"index": i, "example_id": f"ex{i}", "target": 2, "initial_state": 1,
+                             "actions": ["1 swap 2"], "response": f"{stage} answer {i}",
+                             "scores": {"accuracy": float(ok)}})
+                 for i, ok in enumerate(correct.get(stage, [False] * 4))]
+        (folder / "shell-text.jsonl").write_text("\n".join(lines) + "\n")
+    text = write_samples(paths, ["text"], 3, "text").read_text()
+    fixed = text.split("## Fixed by GRPO (text actions)")[1]
+    assert "`ex1`" in fixed and "sft answer 1" in fixed and "grpo answer 1" in fixed
+    assert "`ex0`" not in fixed and "`ex2`" not in fixed  # right before, or still wrong

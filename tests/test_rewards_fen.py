@@ -18,7 +18,7 @@ def board_accepts(fen: str) -> bool:
 
 def squares_by_python_chess(fen: str) -> str:
     board = chess.Board(fen)
-    return "".join(p.symbol() if (p := board.piece_at(sq)) else "." for sq in chess.SQUARES_180)
+    return "".join(p.symbol() if (p := board.piece_at(sq)) else "." for sq in [chess.square_mirror(s) for s in chess.SQUARES])
 
 
 def random_positions(n: int, seed: int = 0) -> list[str]:
