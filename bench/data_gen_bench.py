@@ -1,7 +1,7 @@
 """Data generation speed: rows/s and images/s per domain, and our chess renderer against chess.svg + cairosvg.
 
 Everything is measured side by side in one run, on the same moves. CPU seconds include the worker processes.
-Usage: python bench/data_gen_bench.py [--rows N] [--images N] [--size PX] [--full]
+Usage: python bench/data_gen_bench.py [--rows N] [--images N] [--size PX] [--rounds N] [--full]
   --full also generates the full published split sizes of both domains (10 actions, lazy images) and
   prints their wall and CPU seconds (the goal: both together in under 2 minutes on 2 cores).
 """
@@ -37,7 +37,7 @@ def _svg_png(uci: str, size: int) -> bytes:
 
     move = chess.Move.from_uci(uci)
     svg = chess.svg.board(None, fill={move.from_square: "#28c83c", move.to_square: "#e12d2d"},
-                          arrows=[chess.svg.Arrow(move.from_square, move.to_square)], size=size)
+                          arrows=[(move.from_square, move.to_square)], size=size)
     return cairosvg.svg2png(bytestring=svg.encode())
 
 
@@ -67,17 +67,25 @@ def main() -> int:
     parser.add_argument("--rows", type=int, default=5_000, help="rows per domain for the generation rate")
     parser.add_argument("--images", type=int, default=300, help="move images per rendering path")
     parser.add_argument("--size", type=int, default=448)
+    parser.add_argument("--rounds", type=int, default=5, help="alternating rounds of the two rendering paths")
     parser.add_argument("--full", action="store_true", help="also generate the full published sizes of both domains")
     args = parser.parse_args()
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
     moves = _moves(args.images)
     swaps = [SWAPS[i % 3] for i in range(args.images)]
-    ours_png = _rate(lambda u: encode_png(render_chess_move(u, args.size)), moves)
-    svg_png = _rate(lambda u: _svg_png(u, args.size), moves)
-    print(f"rendering, images per CPU second ({args.size} px, {args.images} images each):")
-    print(f"  chess PNG   pillow {ours_png:8.0f}   chess.svg+cairosvg {svg_png:6.1f}   ratio {ours_png / svg_png:5.1f}x"
-          "  (each image drawn and encoded)")
+    # The two paths alternate over several rounds, so a slow spell of the machine hits both alike.
+    rounds = []
+    for _ in range(args.rounds):
+        ours = _rate(lambda u: encode_png(render_chess_move(u, args.size)), moves)
+        svg = _rate(lambda u: _svg_png(u, args.size), moves)
+        rounds.append((ours / svg, ours, svg))
+    rounds.sort()
+    ratio, ours_png, svg_png = rounds[len(rounds) // 2]
+    print(f"rendering, images per CPU second ({args.size} px, {args.images} images each, median of {args.rounds} "
+          "alternating rounds):")
+    print(f"  chess PNG   pillow {ours_png:8.0f}   chess.svg+cairosvg {svg_png:6.1f}   ratio {ratio:5.1f}x"
+          f"  (each image drawn and encoded; rounds {rounds[0][0]:.1f}x-{rounds[-1][0]:.1f}x)")
     print(f"  chess lazy  {_rate(lambda u: render_chess_move(u, args.size), moves):8.0f}   "
           f"embed (cached PNG) {_rate(lambda u: encoded_action('chess', u, args.size), moves):8.0f}")
     print(f"  shell lazy  {_rate(lambda a: render_shell_swap(a, args.size), swaps):8.0f}   "

@@ -151,7 +151,8 @@ def encoded_action(domain: str, action: str, size: int = DEFAULT_IMAGE_SIZE) -> 
 
 
 def encode_png(image: Image.Image) -> bytes:
-    """PNG bytes for embedding (fast compression: the images are flat colours)."""
+    """PNG bytes for embedding. The images are flat colours: zlib's run-length strategy is the fastest here
+    and gives the smallest files (Z_RLE = 3)."""
     buffer = io.BytesIO()
-    image.save(buffer, format="PNG", compress_level=1)
+    image.save(buffer, format="PNG", compress_level=1, compress_type=3)
     return buffer.getvalue()
