@@ -113,17 +113,26 @@ def warmup_checks(paths: Paths) -> list[dict]:
     return read_eval_lines(str(paths.sft / LOG_FILE))
 
 
+def _warmup_stop_line(checks: list[dict], threshold: float | None) -> str:
+    if not checks:
+        return ""
+    last = checks[-1]
+    how = "stopped" if threshold is not None and last["accuracy"] >= threshold else \
+        "ran to the end without reaching its stop accuracy; last check"
+    return (f"The warm-up {how} at step {last['step']}: {100 * last['accuracy']:.0f}% greedy accuracy on "
+            f"{last['count']} validation examples.")
+
+
 def _moving_average(xy: tuple[list, list], window: int = 10) -> tuple[list, list]:
     """Trailing mean over `window` points: a step's reward comes from only a few prompts."""
     xs, ys = xy
     return xs, [sum(ys[max(0, i - window + 1):i + 1]) / (i + 1 - max(0, i - window + 1)) for i in range(len(ys))]
 
 
-def write_curves(paths: Paths) -> list[Path]:
+def write_curves(paths: Paths, checks: list[dict]) -> list[Path]:
     from grpo.report import EVAL_LOG_NAME, read_eval_lines
 
     sft_log, grpo_log = trainer_log(paths.sft), trainer_log(paths.grpo)
-    checks = warmup_checks(paths)
     written = [
         _figure(paths.root / "sft_loss.png", "SFT warm-up", "step", "training loss", {"loss": _curve(sft_log, "loss")}),
         _figure(paths.root / "sft_validation_accuracy.png", "SFT warm-up: greedy validation accuracy", "step",
@@ -195,15 +204,8 @@ def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
     modalities = config["evaluation"]["modalities"]
     trained = config["trained_modality"]
     figure = accuracy_figure(paths.root / "accuracy.png", {s: summary[s] for s in EVAL_NAMES}, trained, modalities)
-    curves = write_curves(paths)
     checks = warmup_checks(paths)
-    stop = ""
-    if checks:
-        last, threshold = checks[-1], config["sft"].get("stop_at_accuracy")
-        reached = threshold is not None and last["accuracy"] >= threshold
-        stop = (f"The warm-up {'stopped' if reached else 'ran to the end without reaching its stop accuracy; last check'}"
-                f" at step {last['step']}: {100 * last['accuracy']:.0f}% greedy accuracy on {last['count']} "
-                "validation examples.")
+    curves = write_curves(paths, checks)
     write_samples(paths, modalities, config["evaluation"]["samples_per_stage"], trained)
     test = summary["grpo_vs_sft"]
     n = config["evaluation"]["limit"]
@@ -225,7 +227,7 @@ def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
         "",
         "## Training curves",
         "",
-        stop,
+        _warmup_stop_line(checks, config["sft"].get("stop_at_accuracy")),
         "",
         *[f"![{path.stem}]({path.name})" for path in curves],
         "",

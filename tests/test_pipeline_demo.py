@@ -64,10 +64,10 @@ def test_summary_has_one_evaluation_per_stage(demo_run):
             assert 0.0 <= entry["accuracy_ci_lower"] <= entry["accuracy"] <= entry["accuracy_ci_upper"] <= 1.0
             assert saved["accuracy"][stage][key] == entry["accuracy"]
     assert 0.0 <= saved["grpo_vs_sft_p"] <= 1.0
-    assert set(saved["seconds"]) == {"data", "model", "eval_base", "sft", "eval_sft", "grpo", "eval_grpo",
-                                     "report", "total"}
-    assert saved["seconds"]["total"] == pytest.approx(sum(v for k, v in saved["seconds"].items() if k != "total"),
-                                                      abs=0.2)
+    # the wall-time record's shape: one entry per stage, and a total that is their sum
+    stage_times = saved["seconds"]
+    assert set(stage_times) == {"data", "model", "eval_base", "sft", "eval_sft", "grpo", "eval_grpo", "report", "total"}
+    assert stage_times["total"] == pytest.approx(sum(v for k, v in stage_times.items() if k != "total"), abs=0.2)
 
 
 def test_rerun_skips_complete_stages(demo_run):
