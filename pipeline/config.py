@@ -82,7 +82,8 @@ def validate(config: dict) -> dict:
     return config
 
 
-def load_config(path: str | Path) -> dict:
+def load_config(path: str | Path, overrides: dict | None = None) -> dict:
+    """The recipe at `path`, with top-level `overrides` (such as seed or output_dir) applied, checked."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config: no such file {path}")
@@ -90,4 +91,6 @@ def load_config(path: str | Path) -> dict:
         config = yaml.safe_load(path.read_text())
     except yaml.YAMLError as error:
         raise ConfigError(f"config: {path} is not valid YAML ({str(error).splitlines()[0]})") from None
+    if isinstance(config, dict) and overrides:
+        config.update({key: value for key, value in overrides.items() if value is not None})
     return validate(config)

@@ -1,6 +1,6 @@
 """`make demo`: Shell Game data -> tiny Gemma 3 VLM -> base eval -> SFT warm-up -> GRPO -> eval -> report.
 
-    python -m pipeline.demo --config configs/demo.yaml [--force]
+    python -m pipeline.demo --config configs/demo.yaml [--force] [--seed S --output-dir runs/demo-seedS]
 
 Each stage records a marker when its output is complete; a rerun skips those stages (and says so) unless the
 settings that feed them changed or --force is given.
@@ -31,6 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m pipeline.demo", description=__doc__.splitlines()[0])
     parser.add_argument("--config", required=True, help="demo recipe (YAML)")
     parser.add_argument("--force", action="store_true", help="redo every stage")
+    parser.add_argument("--seed", type=int, help="override the recipe's seed (data, model and training)")
+    parser.add_argument("--output-dir", help="override the recipe's output_dir")
     return parser
 
 
@@ -147,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         args = build_parser().parse_args(argv)
-        config = load_config(args.config)
+        config = load_config(args.config, {"seed": args.seed, "output_dir": args.output_dir})
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -170,3 +170,16 @@ def test_samples_show_the_examples_grpo_fixed(tmp_path):
     fixed = text.split("## Fixed by GRPO (text actions)")[1]
     assert "`ex1`" in fixed and "sft answer 1" in fixed and "grpo answer 1" in fixed
     assert "`ex0`" not in fixed and "`ex2`" not in fixed  # right before, or still wrong
+
+
+def test_cli_overrides_seed_and_output_dir(tmp_path):
+    from pipeline.config import load_config
+
+    path = tmp_path / "recipe.yaml"
+    path.write_text(yaml.safe_dump(tiny_config(tmp_path / "run", tmp_path / "model")))
+    config = load_config(path, {"seed": 3, "output_dir": str(tmp_path / "seed3"), "unset": None})
+    assert config["seed"] == 3 and config["output_dir"] == str(tmp_path / "seed3")
+    assert load_config(path, {"seed": None})["seed"] == 0
+    with pytest.raises(ConfigError, match="seed"):
+        load_config(path, {"seed": -1})
+    assert main(["--config", str(path), "--seed", "x"]) == 2  # argparse's complaint, as one error line
