@@ -15,8 +15,6 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
 RETRY_STATUS = {408, 409, 425, 429, 500, 502, 503, 504}
-
-
 AUTH_STATUS = {401, 403}
 
 

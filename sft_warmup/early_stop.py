@@ -48,7 +48,7 @@ class AccuracyStop(TrainerCallback):
         from rewards.scoring import aggregate, score_example
 
         responses = generate_responses(model, self.processor, self.prompts, max_new_tokens=self.max_new_tokens,
-                                       batch_size=min(len(self.prompts), 128), progress=False)
+                                       batch_size=max(1, min(len(self.prompts), 128)), progress=False)
         scores = [score_example(self.domain, response, target, initial)
                   for response, (target, initial) in zip(responses, self.targets)]
         return aggregate(self.domain, scores)["accuracy"]
