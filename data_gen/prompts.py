@@ -132,8 +132,10 @@ def _user_turn(row: dict, domain: str, question: str, mask: list[bool]) -> tuple
         else:
             parts.append({"type": "text", "text": text})
 
+    # A blank line after the instruction: the evaluator's instruction strings end in "\n" and its template adds one.
     add_text(
-        f"{INSTRUCTIONS[domain]}\n{question}\nThe initial state is: {row['initial_state']}\nHere are the moves played:\n"
+        f"{INSTRUCTIONS[domain]}\n\n{question}\nThe initial state is: {row['initial_state']}\n"
+        "Here are the moves played:\n"
     )
     for index, (action, as_image) in enumerate(zip(row["actions"], mask)):
         if as_image:

@@ -6,40 +6,24 @@ import random
 
 import chess
 
-from data_gen.prompts import PERCEPTION_TEXTS
+from data_gen.prompts import FINAL_QUESTIONS, IMAGE_CAPTIONS, INSTRUCTIONS, PERCEPTION_TEXTS
 
-CHESS_INSTRUCTION = "You are a helpful assistant that tracks chess moves in a game and produces the final FEN."
-SHELL_INSTRUCTION = (
-    "The shell game is a classic game where a ball is hidden under one of three shells. You are a helpful "
-    "assistant that tracks the position of the ball during the swaps and determines the final position of the "
-    "ball. We label the shells 1, 2, 3. The ball starts under one of the numbered shells which we call the initial "
-    "state, and each move is shell swap of shell x and y written 'x swap y'."
-)
+CHESS_INSTRUCTION = INSTRUCTIONS["chess"]
+SHELL_INSTRUCTION = INSTRUCTIONS["shell"]
+# Every fixed line of the benchmark prompts, taken from the prompt builder so the two never drift apart.
 PROMPT_LINES = (
     CHESS_INSTRUCTION,
     SHELL_INSTRUCTION,
-    "Now what is the final FEN? Only output the FEN and nothing else. If there are no moves you must still just "
-    "predict the FEN. Start the next message with FINAL ANSWER:",
-    "What is the final FEN? Think step by step then output the final FEN as FINAL ANSWER: [FEN HERE].",
-    "Track the game one move at a time. After each move, write the board placement FEN using exactly this format: "
-    "BOARD_AFTER_MOVE_1: [board placement FEN], BOARD_AFTER_MOVE_2: [board placement FEN], and so on. A board "
-    "placement FEN has 8 ranks separated by '/', with digits for empty squares. After all moves, output the final "
-    "full FEN as FINAL ANSWER: [FEN HERE].",
-    "Now what is the final position of the ball? Only output the final ball location as a single number 1, 2, or 3. "
-    "If there are no moves you must still just predict the location. Start the next message with FINAL ANSWER:",
-    "What is the final position of the ball? Think step by step then output the final ball location as "
-    "FINAL ANSWER: [1, 2, or 3].",
+    FINAL_QUESTIONS[("chess", "zero-shot")],
+    FINAL_QUESTIONS[("chess", "chain-of-thought")],
+    FINAL_QUESTIONS[("chess", "fen-trace")],
+    FINAL_QUESTIONS[("shell", "zero-shot")],
+    FINAL_QUESTIONS[("shell", "chain-of-thought")],
     "The initial state is: ",
     "Here are the moves played:",
-    "The move is from the green square to the red square.",
-    "The shells with the numbers highlighted green are being swapped.",
-    "You are a helpful assistant that interprets image-based actions in chess. Here is an image representing a "
-    "move: In UCI notation, what move does the arrow on the chessboard represent? The move is from the green square "
-    "to the red square. (e.g., 'e2e4'). Only output the move and nothing else.",
-    "You are a helpful assistant that interprets image-based actions in the shell game. Here is an image "
-    "representing a swap: In shell game notation, which shells are being swapped in the image? Shells are labeled "
-    "'1', '2', '3' and the shells being swapped have their numbers highlighted in green. Only output a pair like "
-    "'1 swap 3' and nothing else.",
+    IMAGE_CAPTIONS["chess"],
+    IMAGE_CAPTIONS["shell"],
+    *(f"{before.strip()} {after.strip()}" for before, after in PERCEPTION_TEXTS.values()),
     "You are a helpful assistant.",
 )
 

@@ -49,7 +49,7 @@ def test_benchmark_phrases_are_single_tokens_and_decode_verbatim(tokenizer):
     from models.tokenizer import wrap_tokenizer
 
     wrapped = wrap_tokenizer(tokenizer, {"pad_token": "<pad>", "eos_token": "<eos>"}, "", PHRASES)
-    text = f"{SHELL_INSTRUCTION}\nThe initial state is: 2\nHere are the moves played:\n1 swap 3\n"
+    text = f"{SHELL_INSTRUCTION}\n\nThe initial state is: 2\nHere are the moves played:\n1 swap 3\n"
     ids = wrapped(text, add_special_tokens=False)["input_ids"]
     assert ids[0] == wrapped.convert_tokens_to_ids(SHELL_INSTRUCTION)
     assert wrapped.decode(ids) == text
@@ -59,6 +59,27 @@ def test_benchmark_phrases_are_single_tokens_and_decode_verbatim(tokenizer):
     assert len(trace_ids) < len(tokenizer.encode(trace).ids) * 0.6
     for line in LINES:
         assert wrapped.decode(wrapped(line, add_special_tokens=False)["input_ids"]) == line
+
+
+@pytest.mark.parametrize("domain,style", [("chess", "zero-shot"), ("chess", "chain-of-thought"),
+                                          ("chess", "fen-trace"), ("shell", "zero-shot"), ("shell", "chain-of-thought")])
+def test_benchmark_prompt_with_its_blank_line_is_phrase_tokens_and_decodes_verbatim(tokenizer, domain, style):
+    from data_gen.prompts import FINAL_QUESTIONS, INSTRUCTIONS, build_prompt
+    from models.corpus import PHRASES
+    from models.tokenizer import wrap_tokenizer
+
+    wrapped = wrap_tokenizer(tokenizer, {"pad_token": "<pad>", "eos_token": "<eos>"}, "", PHRASES)
+    board = chess.Board()
+    row = ({"example_id": "c", "initial_state": board.fen(), "actions": ["e2e4", "e7e5"]} if domain == "chess"
+           else {"example_id": "s", "initial_state": 2, "actions": ["1 swap 3", "2 swap 3"]})
+    text = build_prompt(row, domain, style=style)["prompt"][0]["content"][0]["text"]
+    ids = wrapped(text, add_special_tokens=False)["input_ids"]
+    instruction, question = (wrapped.convert_tokens_to_ids(p) for p in (INSTRUCTIONS[domain],
+                                                                       FINAL_QUESTIONS[(domain, style)]))
+    assert ids[0] == instruction and ids.count(question) == 2
+    assert wrapped.decode(ids[1:ids.index(question)]) == "\n\n"  # the blank line costs at most two tokens
+    assert ids.index(question) <= 3
+    assert wrapped.decode(ids) == text
 
 
 @pytest.mark.parametrize("domain", ["chess", "shell"])

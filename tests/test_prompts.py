@@ -101,7 +101,7 @@ def test_style_names_and_default():
 def test_shell_text_prompt_is_the_protocol_message():
     row = shell_row(3)
     prompt = build_prompt(row, "shell")
-    expected = (f"{SHELL_INSTRUCTION}\n{SHELL_COT}\nThe initial state is: 2\nHere are the moves played:\n"
+    expected = (f"{SHELL_INSTRUCTION}\n\n{SHELL_COT}\nThe initial state is: 2\nHere are the moves played:\n"
                 + "".join(f"{a}\n" for a in row["actions"]) + f"\n{SHELL_COT}")
     assert prompt == {"prompt": [{"role": "user", "content": [{"type": "text", "text": expected}]}], "images": []}
 
@@ -111,7 +111,7 @@ def test_shell_text_prompt_is_the_protocol_message():
 def test_chess_text_prompt_per_style(style, question):
     row = chess_row(2)
     prompt = build_prompt(row, "chess", style=style)
-    expected = (f"{CHESS_INSTRUCTION}\n{question}\nThe initial state is: {row['initial_state']}\n"
+    expected = (f"{CHESS_INSTRUCTION}\n\n{question}\nThe initial state is: {row['initial_state']}\n"
                 f"Here are the moves played:\ne2e4\ne7e5\n\n{question}")
     assert user_texts(prompt) == [expected]
     assert prompt["images"] == []
@@ -318,6 +318,26 @@ def test_few_shot_prompt_shows_the_examples_answers_but_not_the_rows():
     scrambled = dict(row, states=[row["states"][0]] + ["X"] * 3, final_state="X")
     assert build_prompt(scrambled, "shell", style="few-shot", few_shot_rows=shots) == prompt
     assert prompt["prompt"][-1]["role"] == "user"
-    expected = (f"{SHELL_INSTRUCTION}\n{SHELL_ZERO_SHOT}\nThe initial state is: {row['initial_state']}\n"
+    expected = (f"{SHELL_INSTRUCTION}\n\n{SHELL_ZERO_SHOT}\nThe initial state is: {row['initial_state']}\n"
                 "Here are the moves played:\n" + "".join(f"{a}\n" for a in row["actions"]) + f"\n{SHELL_ZERO_SHOT}")
     assert prompt["prompt"][-1]["content"] == [{"type": "text", "text": expected}]
+
+
+@pytest.mark.parametrize("domain,instruction,style,question", [
+    ("chess", CHESS_INSTRUCTION, "zero-shot", CHESS_ZERO_SHOT), ("chess", CHESS_INSTRUCTION, "few-shot", CHESS_ZERO_SHOT),
+    ("chess", CHESS_INSTRUCTION, "chain-of-thought", CHESS_COT), ("chess", CHESS_INSTRUCTION, "fen-trace", CHESS_FEN_TRACE),
+    ("chess", CHESS_INSTRUCTION, "cascaded", CHESS_COT), ("shell", SHELL_INSTRUCTION, "zero-shot", SHELL_ZERO_SHOT),
+    ("shell", SHELL_INSTRUCTION, "few-shot", SHELL_ZERO_SHOT), ("shell", SHELL_INSTRUCTION, "chain-of-thought", SHELL_COT),
+    ("shell", SHELL_INSTRUCTION, "cascaded", SHELL_COT),
+])
+@pytest.mark.parametrize("modality", ["text", "image", "mixed"])
+def test_every_user_turn_has_a_blank_line_after_the_instruction(domain, instruction, style, question, modality):
+    make_row = chess_row if domain == "chess" else shell_row
+    shots = [make_row(3, example_id=f"train-{i}") for i in range(FEW_SHOT_COUNT)] if style == "few-shot" else None
+    prompt = build_prompt(make_row(4), domain, style=style, modality=modality, image_fraction=0.5, few_shot_rows=shots)
+    turns = [m for m in prompt["prompt"] if m["role"] == "user"]
+    assert len(turns) == (FEW_SHOT_COUNT + 1 if shots else 1)
+    for turn in turns:
+        first = turn["content"][0]["text"]
+        assert first.startswith(f"{instruction}\n\n{question}\nThe initial state is: ")
+        assert f"{instruction}\n\n\n" not in first
