@@ -39,7 +39,7 @@ def main() -> None:
 
     from transformers import AutoModelForImageTextToText, AutoProcessor
 
-    from evaluation.generate import generate_responses
+    from inference.generate import generate_responses
     from models.tiny import build_tiny_model
 
     with tempfile.TemporaryDirectory() as folder:

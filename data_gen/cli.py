@@ -5,13 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from common.cli import ArgumentParser, UsageError, report_error
 from data_gen.errors import DataGenError
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, exit 2, as for every other bad input
-        print(f"error: {message}", file=sys.stderr)
-        raise SystemExit(2)
 
 
 def _start_ply(text: str):
@@ -26,8 +21,8 @@ def _start_ply(text: str):
     return value
 
 
-def _generate_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m data_gen", description="Generate a MET-Bench dataset (train/validation/test).")
+def _generate_parser() -> ArgumentParser:
+    p = ArgumentParser(prog="python -m data_gen", description="Generate a MET-Bench dataset (train/validation/test).")
     p.add_argument("--domain", required=True, help="chess or shell")
     p.add_argument("--out", required=True, help="output folder (written atomically)")
     p.add_argument("--train", type=int, help="rows in train (default: the published size)")
@@ -45,8 +40,8 @@ def _generate_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _verify_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m data_gen verify", description="Re-check a dataset folder (ours or official).")
+def _verify_parser() -> ArgumentParser:
+    p = ArgumentParser(prog="python -m data_gen verify", description="Re-check a dataset folder (ours or official).")
     p.add_argument("path")
     p.add_argument("--domain", help="chess or shell (default: from the folder)")
     p.add_argument("--no-images", action="store_true", help="skip decoding/rendering the images")
@@ -92,9 +87,8 @@ def main(argv: list[str] | None = None) -> int:
             num_actions=args.num_actions, seed=args.seed, images=args.images, image_size=args.image_size,
             pgn=args.pgn, start_ply=args.start_ply, num_proc=args.num_proc, overwrite=args.overwrite,
         )
-    except DataGenError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except (DataGenError, UsageError) as error:
+        return report_error(error)
     except KeyboardInterrupt:
         print("error: interrupted; nothing was written", file=sys.stderr)
         return 130

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import hashlib
 
+from common.constants import DOMAINS, MODALITIES
+
 STYLES = ("zero-shot", "few-shot", "chain-of-thought", "fen-trace", "cascaded")
 DEFAULT_STYLE = "chain-of-thought"
-MODALITIES = ("text", "image", "mixed")
-DOMAINS = ("chess", "shell")
 FEW_SHOT_COUNT = 5
 
 INSTRUCTIONS = {

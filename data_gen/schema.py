@@ -6,7 +6,8 @@ from typing import Iterable
 
 import datasets
 
-DOMAINS = ("chess", "shell")
+from common.constants import DOMAINS
+
 COLUMNS = ("example_id", "initial_state", "actions", "image_actions", "states", "final_state")
 TEXT_COLUMNS = tuple(c for c in COLUMNS if c != "image_actions")
 SPLITS = ("train", "validation", "test")

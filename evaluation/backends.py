@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from evaluation.generate import generate_responses
+from inference.generate import generate_responses
 
 
 class HFBackend:

@@ -5,24 +5,17 @@ from __future__ import annotations
 import argparse
 import sys
 
+from common.cli import ArgumentParser, UsageError, report_error
+from common.constants import DOMAINS, MODALITIES
 from data_gen.prompts import STYLES
-from evaluation.settings import DOMAINS, MODALITIES, expand_settings
+from evaluation.settings import expand_settings
 
 DEFAULT_OPENAI_URL = "https://api.openai.com/v1"
 
 
-class UsageError(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit code 2
-        raise UsageError(message)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m evaluation", description=__doc__)
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+def build_parser() -> ArgumentParser:
+    parser = ArgumentParser(prog="python -m evaluation", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
 
     run = commands.add_parser("run", help="run the benchmark settings on a model")
     run.add_argument("--model", required=True, help="local folder or hub id (hf), or the served model name (openai)")
@@ -119,6 +112,5 @@ def main(argv: list[str] | None = None) -> int:
             runner.report(args.dir)
             print(f"wrote {args.dir}/report.md")
     except (UsageError, runner.EvaluationError, ResponseFileError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        return report_error(error)
     return 0

@@ -6,6 +6,8 @@ import json
 import os
 from pathlib import Path
 
+from common.files import write_atomic
+
 
 class ResponseFileError(ValueError):
     """A responses file is corrupt somewhere other than its last line."""
@@ -97,6 +99,4 @@ class ResponseStore:
         self.records = latest_by_index(records)
 
     def _rewrite_bytes(self, data: bytes) -> None:
-        temporary = self.path.with_suffix(self.path.suffix + ".tmp")
-        temporary.write_bytes(data)
-        os.replace(temporary, self.path)
+        write_atomic(self.path, data)

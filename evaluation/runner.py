@@ -8,6 +8,8 @@ from pathlib import Path
 
 import datasets
 
+from common.cli import one_line
+from common.files import write_json
 from evaluation.openai_backend import AuthRejected
 from evaluation.perception import fallback_action_text, image_digest, parse_perceived_action, perception_summary
 from evaluation.responses import ResponseFileError, ResponseStore
@@ -21,20 +23,8 @@ class EvaluationError(Exception):
     """Bad input or an unusable run folder: reported as one line."""
 
 
-def _one_line(error: Exception) -> str:
-    text = str(error).strip().splitlines()
-    return text[0] if text else type(error).__name__
-
-
 def read_json(path: Path):
     return json.loads(Path(path).read_text(encoding="utf-8"))
-
-
-def write_json(path: Path, value) -> None:
-    path = Path(path)
-    temporary = path.with_suffix(path.suffix + ".tmp")
-    temporary.write_text(json.dumps(value, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
-    temporary.replace(path)
 
 
 def settings_from_config(config: dict) -> dict[str, Setting]:
@@ -88,7 +78,7 @@ class RunData:
             try:
                 self._datasets[key] = load_split(domain, path, split=split, images=images)
             except Exception as error:  # the loader's own message says what is missing
-                raise EvaluationError(f"cannot load the {domain} {split} split: {_one_line(error)}") from None
+                raise EvaluationError(f"cannot load the {domain} {split} split: {one_line(error)}") from None
         return self._datasets[key]
 
     def index_of(self, domain: str, split: str) -> dict:
@@ -150,7 +140,7 @@ def select_rows(data: RunData, settings: dict[str, Setting], config: dict) -> di
         try:
             selections[key] = select_prefixes(rows, setting.num_actions, config["limit"])
         except ValueError as error:
-            raise EvaluationError(f"{setting.domain} {config['split']} split: {_one_line(error)}") from None
+            raise EvaluationError(f"{setting.domain} {config['split']} split: {one_line(error)}") from None
     return selections
 
 
@@ -260,7 +250,7 @@ class SettingRun:
                 record = self._base_record(i, rows[i])
                 record.update(prompt=summaries[j], num_images=image_counts[j], **extras[i])
                 if isinstance(text, Exception):
-                    record.update(finished=False, error=_one_line(text))
+                    record.update(finished=False, error=one_line(text))
                 else:
                     scores = score_example(setting.domain, text, rows[i]["final_state"], rows[i]["initial_state"])
                     record.update(response=text, scores=scores, finished=True)
@@ -301,7 +291,7 @@ class SettingRun:
                     continue
                 answer = self.perceived[image_digest(row["image_actions"][position])]
                 if isinstance(answer, Exception):
-                    failed[i] = f"perception request failed: {_one_line(answer)}"
+                    failed[i] = f"perception request failed: {one_line(answer)}"
                     break
                 parsed = parse_perceived_action(domain, answer)
                 actions[position] = parsed if parsed is not None else fallback_action_text(answer)
@@ -373,7 +363,7 @@ def _check_existing(out_dir: Path, config: dict, resume: bool) -> None:
 
 def run(config: dict, *, resume: bool = False, backend=None) -> dict:
     """Run every setting of `config` (see cli.build_config) into config["output"]; returns the summary."""
-    from evaluation.run_info import write_run_info
+    from common.run_info import write_run_info
 
     out_dir = Path(config["output"])
     settings = settings_from_config(config)
@@ -408,7 +398,7 @@ def run(config: dict, *, resume: bool = False, backend=None) -> dict:
         try:
             backend = build_backend(config)
         except Exception as error:
-            raise EvaluationError(f"cannot load model {config['model']!r}: {_one_line(error)}") from None
+            raise EvaluationError(f"cannot load model {config['model']!r}: {one_line(error)}") from None
 
     out_dir.mkdir(parents=True, exist_ok=True)
     for store in stores.values():

@@ -5,8 +5,8 @@ from __future__ import annotations
 import itertools
 from dataclasses import asdict, dataclass
 
-DOMAINS = ("chess", "shell")
-MODALITIES = ("text", "image", "mixed")
+from common.constants import DOMAINS, MODALITIES
+
 DEFAULT_MIXED_FRACTION = 0.5
 FEW_SHOT_COUNT = 5
 PERCEPTION_MAX_NEW_TOKENS = 24

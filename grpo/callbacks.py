@@ -8,25 +8,11 @@ import os
 
 from transformers import Trainer, TrainerCallback
 
+from common.files import write_jsonl
 from grpo.config import modality_key
 from grpo.report import EVAL_LOG_NAME, read_eval_lines, write_cross_modal_report
 
 logger = logging.getLogger(__name__)
-
-
-def _rewrite(path: str, lines: list[dict]) -> None:
-    tmp = f"{path}.tmp"
-    with open(tmp, "w") as handle:
-        handle.writelines(json.dumps(line) + "\n" for line in lines)
-    os.replace(tmp, path)
-
-
-def _is_sharded(accelerator) -> bool:
-    """ZeRO-3 and FSDP shard the weights: every process must take part in decoding."""
-    plugin = getattr(accelerator.state, "deepspeed_plugin", None)
-    if plugin is not None and plugin.zero_stage == 3:
-        return True
-    return getattr(accelerator, "is_fsdp2", False) or accelerator.distributed_type.name == "FSDP"
 
 
 class CrossModalEvalCallback(TrainerCallback):
@@ -68,7 +54,7 @@ class CrossModalEvalCallback(TrainerCallback):
             # A resumed run re-trains the steps after its checkpoint: their old lines are dropped.
             kept = [line for line in lines if line["step"] <= state.global_step]
             if len(kept) != len(lines) or (os.path.exists(self.path) and self._has_torn_line()):
-                _rewrite(self.path, kept)
+                write_jsonl(self.path, kept)
             self._done = {(line["step"], self._line_key(line)) for line in kept}
         if state.global_step == 0 and self.eval_on_start:
             reason = self._start_skip_reason()
@@ -97,14 +83,14 @@ class CrossModalEvalCallback(TrainerCallback):
     def _line_key(line: dict) -> str:
         return modality_key(line["modality"], line.get("image_fraction"))
 
-    def _quantized_on_cpu(self) -> bool:
-        model = self.trainer.accelerator.unwrap_model(self.trainer.model)
+    @staticmethod
+    def _quantized_on_cpu(model) -> bool:
         base = model.get_base_model() if hasattr(model, "get_base_model") else model
         quantized = getattr(base, "is_loaded_in_4bit", False) or getattr(base, "is_loaded_in_8bit", False)
-        return quantized and self.trainer.accelerator.device.type == "cpu"
+        return quantized and base.device.type == "cpu"
 
     def _start_skip_reason(self) -> str | None:
-        if self._quantized_on_cpu():
+        if self._quantized_on_cpu(self.trainer.accelerator.unwrap_model(self.trainer.model)):
             return ("bitsandbytes on CPU turns a 4-bit layer whose first forward runs in eval mode into an "
                     "inference-only one (its LoRA would get no gradients), so the base model is not decoded; "
                     "the first evaluation after training starts stands in for it")
@@ -115,10 +101,10 @@ class CrossModalEvalCallback(TrainerCallback):
 
     def evaluate(self, step: int) -> None:
         from accelerate.utils import broadcast_object_list
-        from trl.models.utils import unwrap_model_for_generation
 
-        trainer = self.trainer
-        accelerator = trainer.accelerator
+        from inference.validation import decode_during_training
+
+        accelerator = self.trainer.accelerator
         self._last_step_evaluated = step
         pending = [self._pending(step) if accelerator.is_main_process else None]
         if accelerator.num_processes > 1:
@@ -126,19 +112,16 @@ class CrossModalEvalCallback(TrainerCallback):
         pending = pending[0]
         if not pending:
             return
-        sharded = _is_sharded(accelerator)
-        if accelerator.is_main_process or sharded:
-            with unwrap_model_for_generation(
-                trainer.model_wrapped, accelerator,
-                gradient_checkpointing_kwargs=trainer.args.gradient_checkpointing_kwargs,
-            ) as model:
-                results = [(s, figures) for s in pending if (figures := self._try_score(model, *s)) is not None]
-            if accelerator.is_main_process:
-                self._record(step, results)
-        accelerator.wait_for_everyone()
+        results = decode_during_training(self.trainer, lambda model: self.measure(model, pending))
+        if accelerator.is_main_process:
+            self._record(step, results)
+
+    def measure(self, model, settings: list[tuple[str, float | None]]) -> list[tuple[tuple[str, float | None], dict]]:
+        """(setting, rewards.aggregate figures) for each setting that could be decoded."""
+        return [(s, figures) for s in settings if (figures := self._try_score(model, *s)) is not None]
 
     def _try_score(self, model, modality: str, image_fraction: float | None) -> dict | None:
-        if not self._quantized_on_cpu():
+        if not self._quantized_on_cpu(model):
             return self._score(model, modality, image_fraction)
         try:
             return self._score(model, modality, image_fraction)
@@ -148,19 +131,11 @@ class CrossModalEvalCallback(TrainerCallback):
             return None
 
     def _score(self, model, modality: str, image_fraction: float | None) -> dict:
-        from evaluation.generate import generate_responses
-        from rewards.scoring import aggregate, score_example
+        from inference.validation import decode_and_score
 
-        chunk = self.batch_size * 4  # keeps only a few batches of rendered images alive at once
-        responses = []
-        for start in range(0, len(self.source), chunk):
-            prompts = [self.source.prompt_for(i, modality, image_fraction)
-                       for i in range(start, min(start + chunk, len(self.source)))]
-            responses += generate_responses(model, self.processor, prompts, max_new_tokens=self.max_new_tokens,
-                                            batch_size=self.batch_size, progress=False)
-        per_example = [score_example(self.domain, text, target, initial_state=initial)
-                       for text, (target, initial) in zip(responses, self._targets)]
-        return aggregate(self.domain, per_example)
+        return decode_and_score(model, self.processor, self.domain,
+                                lambda i: self.source.prompt_for(i, modality, image_fraction), self._targets,
+                                max_new_tokens=self.max_new_tokens, batch_size=self.batch_size)
 
     def _record(self, step: int, results: list[tuple[tuple[str, float | None], dict]]) -> None:
         metrics = {}

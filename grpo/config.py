@@ -4,9 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from data_gen.schema import DOMAINS
-
-MODALITIES = ("text", "image", "mixed")
+from common.constants import DOMAINS, MODALITIES
 
 
 class ConfigError(ValueError):

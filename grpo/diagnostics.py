@@ -13,19 +13,7 @@ import functools
 import json
 import os
 
-
-def completion_text(completion) -> str:
-    """Plain text of a TRL completion (a string, or a conversational list of messages)."""
-    if isinstance(completion, str):
-        return completion
-    parts = []
-    for message in completion:
-        content = message.get("content") if isinstance(message, dict) else message
-        if isinstance(content, str):
-            parts.append(content)
-        elif isinstance(content, list):
-            parts.extend(p.get("text") or "" for p in content if isinstance(p, dict) and p.get("type") == "text")
-    return "".join(parts)
+from rewards.text import completion_text
 
 
 def is_valid_answer(domain: str, text: str) -> bool:

@@ -162,7 +162,7 @@ def build_trainer(script_args, training_args, model_args, callbacks_enabled: boo
 
 
 def write_provenance(output_dir: str, config: dict, dataset) -> None:
-    from evaluation.run_info import write_run_info
+    from common.run_info import write_run_info
 
     write_run_info(output_dir, config, dataset=dataset)
 

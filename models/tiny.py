@@ -26,6 +26,8 @@ from transformers.models.gemma3.image_processing_pil_gemma3 import Gemma3ImagePr
 from transformers.models.qwen2_vl.image_processing_pil_qwen2_vl import Qwen2VLImageProcessorPil
 from transformers.models.smolvlm.image_processing_pil_smolvlm import SmolVLMImageProcessorPil
 
+from common.constants import TINY_FAMILIES as FAMILIES
+from common.constants import TINY_SIZES as SIZES
 from models.corpus import PHRASES, build_corpus
 from models.processors import (
     Qwen2_5_VLImageOnlyProcessor,
@@ -34,8 +36,6 @@ from models.processors import (
 )
 from models.tokenizer import train_tokenizer, wrap_tokenizer
 
-FAMILIES = ("gemma3", "qwen2_5_vl", "qwen3_vl", "smolvlm")
-SIZES = ("test", "demo")
 IMAGE_SIZE = 112
 IMAGE_TOKENS = 16
 COMPLETE_MARKER = "tiny_model_complete"

@@ -8,13 +8,14 @@ settings that feed them changed or --force is given.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import sys
 import time
 from pathlib import Path
 
+from common.cli import ArgumentParser, UsageError, report_error
+from common.files import write_json
 from pipeline.config import ConfigError, load_config
 from pipeline.stages import Paths, StageError
 
@@ -22,13 +23,8 @@ STAGES = ("data", "model", "eval_base", "sft", "eval_sft", "grpo", "eval_grpo", 
 EVAL_STAGES = {"eval_base": "base", "eval_sft": "sft", "eval_grpo": "grpo"}
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise ConfigError(message)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m pipeline.demo", description=__doc__.splitlines()[0])
+def build_parser() -> ArgumentParser:
+    parser = ArgumentParser(prog="python -m pipeline.demo", description=__doc__.splitlines()[0])
     parser.add_argument("--config", required=True, help="demo recipe (YAML)")
     parser.add_argument("--force", action="store_true", help="redo every stage")
     parser.add_argument("--seed", type=int, help="override the recipe's seed (data, model and training)")
@@ -79,9 +75,7 @@ def read_marker(paths: Paths, stage: str) -> dict | None:
 
 def write_marker(paths: Paths, stage: str, fingerprint: str, seconds: float) -> None:
     paths.markers.mkdir(parents=True, exist_ok=True)
-    tmp = _marker(paths, stage).with_suffix(".tmp")
-    tmp.write_text(json.dumps({"fingerprint": fingerprint, "seconds": round(seconds, 1)}))
-    tmp.replace(_marker(paths, stage))
+    write_json(_marker(paths, stage), {"fingerprint": fingerprint, "seconds": round(seconds, 1)})
 
 
 def run_stage(stage: str, config: dict, paths: Paths) -> None:
@@ -138,9 +132,7 @@ def run(config: dict, force: bool = False, log=None) -> dict:
         log(f"stage {stage}: done in {seconds[stage]:.1f} s")
     bar.close()
     summary["seconds"] = {**seconds, "total": round(sum(seconds.values()), 1)}
-    tmp = paths.root / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2))
-    tmp.replace(paths.root / "summary.json")
+    write_json(paths.root / "summary.json", summary)
     return summary
 
 
@@ -150,9 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         config = load_config(args.config, {"seed": args.seed, "output_dir": args.output_dir})
-    except ConfigError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+    except (ConfigError, UsageError) as error:
+        return report_error(error)
     try:
         summary = run(config, force=args.force)
     except (StageError, DataGenError) as error:

@@ -4,11 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from data_gen.prompts import DOMAINS, MODALITIES
+from common.constants import DOMAINS, MODALITIES, TINY_FAMILIES, TINY_SIZES
 from sft_warmup.demonstrations import DEFAULT_DEMO_STYLE, DEMO_STYLES
-
-TINY_FAMILIES = ("gemma3", "qwen2_5_vl", "qwen3_vl", "smolvlm")
-TINY_SIZES = ("test", "demo")
 
 
 @dataclass

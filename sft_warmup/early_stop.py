@@ -26,6 +26,11 @@ class AccuracyStop(TrainerCallback):
         self.threshold, self.every, self.max_new_tokens = threshold, every, max_new_tokens
         self.path = os.path.join(output_dir, LOG_FILE)
         self.stopped_at: int | None = None
+        self.trainer = None
+
+    def bind(self, trainer) -> AccuracyStop:
+        self.trainer = trainer
+        return self
 
     @classmethod
     def from_script_args(cls, script_args, processor, dataset_path: str | None, output_dir: str) -> AccuracyStop:
@@ -44,19 +49,20 @@ class AccuracyStop(TrainerCallback):
                    max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir)
 
     def accuracy(self, model) -> float:
-        from evaluation.generate import generate_responses
-        from rewards.scoring import aggregate, score_example
+        from inference.validation import decode_and_score
 
-        responses = generate_responses(model, self.processor, self.prompts, max_new_tokens=self.max_new_tokens,
-                                       batch_size=max(1, min(len(self.prompts), 128)), progress=False)
-        scores = [score_example(self.domain, response, target, initial)
-                  for response, (target, initial) in zip(responses, self.targets)]
-        return aggregate(self.domain, scores)["accuracy"]
+        return decode_and_score(model, self.processor, self.domain, self.prompts, self.targets,
+                                max_new_tokens=self.max_new_tokens, batch_size=max(1, min(len(self.prompts), 128)),
+                                chunk_size=len(self.prompts))["accuracy"]
 
-    def on_step_end(self, args, state, control, model=None, **kwargs):
-        if state.global_step % self.every or not state.is_world_process_zero:
+    def on_step_end(self, args, state, control, **kwargs):
+        from inference.validation import decode_during_training
+
+        if state.global_step % self.every:
             return
-        accuracy = self.accuracy(model)
+        accuracy = decode_during_training(self.trainer, self.accuracy)
+        if not state.is_world_process_zero:
+            return
         with open(self.path, "a") as handle:
             handle.write(json.dumps({"step": state.global_step, "accuracy": accuracy, "count": len(self.prompts)}) + "\n")
         if accuracy >= self.threshold:

@@ -89,19 +89,18 @@ def train(script_args: ScriptArguments, training_args: SFTConfig, model_args: Mo
     if training_args.process_index == 0:
         from dataclasses import asdict
 
-        from evaluation.run_info import write_run_info
+        from common.run_info import write_run_info
 
         config = {"script": asdict(script_args), "training": training_args.to_dict(), "model": asdict(model_args)}
         write_run_info(training_args.output_dir, config, dataset=dataset)  # what produced the warmed-up model
-    callbacks = []
+    trainer = SFTTrainer(model=model, args=training_args, train_dataset=dataset, processing_class=processor,
+                         peft_config=lora_config_from_args(model_args))
     if script_args.stop_at_accuracy is not None:
         from sft_warmup.early_stop import AccuracyStop
 
         dataset_path = None if script_args.official else script_args.dataset_path
-        callbacks.append(AccuracyStop.from_script_args(script_args, processor, dataset_path,
-                                                       training_args.output_dir))
-    trainer = SFTTrainer(model=model, args=training_args, train_dataset=dataset, processing_class=processor,
-                         peft_config=lora_config_from_args(model_args), callbacks=callbacks)
+        stop = AccuracyStop.from_script_args(script_args, processor, dataset_path, training_args.output_dir)
+        trainer.add_callback(stop.bind(trainer))
     trainer.train()
     save_final_model(trainer, processor, training_args.output_dir)
     if trainer.is_world_process_zero():  # the loss curve, also when no checkpoint was written or training stopped early

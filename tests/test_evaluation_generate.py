@@ -6,7 +6,7 @@ from PIL import Image
 from transformers import AutoModelForImageTextToText, AutoProcessor
 
 from data_gen.prompts import build_perception_prompt, build_prompt
-from evaluation.generate import generate_responses
+from inference.generate import generate_responses
 
 
 @pytest.fixture(scope="module")

@@ -45,9 +45,7 @@ def test_module_entry_point_exits_2_with_one_error_line(tmp_path):
 )
 def test_bad_input_is_one_error_line_and_exit_2(argv, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(SystemExit) as exit_info:
-        main(argv)
-    assert exit_info.value.code == 2
+    assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ")
     assert list(tmp_path.iterdir()) == []

@@ -44,10 +44,16 @@ def test_bad_curriculum_or_stop_settings_name_the_field(field, value, message):
         args.validate()
 
 
-def _stop(shell_dataset_dir, tmp_path, threshold, processor=None):
+def _stop(shell_dataset_dir, tmp_path, threshold, processor=None, model=None):
+    """The stop callback bound to a one-process trainer holding `model`."""
+    from accelerate import Accelerator
+
     args = ScriptArguments(dataset_path=str(shell_dataset_dir), num_actions=10, stop_at_accuracy=threshold,
                            stop_check_every=5, stop_check_examples=4, stop_check_max_new_tokens=8)
-    return AccuracyStop.from_script_args(args, processor, str(shell_dataset_dir), str(tmp_path))
+    stop = AccuracyStop.from_script_args(args, processor, str(shell_dataset_dir), str(tmp_path))
+    trainer = SimpleNamespace(accelerator=Accelerator(cpu=True), model_wrapped=model,
+                              args=SimpleNamespace(gradient_checkpointing_kwargs=None))
+    return stop.bind(trainer)
 
 
 def test_stop_check_decodes_validation_prompts_and_keeps_training_below_the_threshold(
@@ -55,7 +61,7 @@ def test_stop_check_decodes_validation_prompts_and_keeps_training_below_the_thre
     from models.loading import load_model_and_processor
 
     model, processor = load_model_and_processor(tiny_gemma3_dir)
-    stop = _stop(shell_dataset_dir, tmp_path, 0.5, processor)
+    stop = _stop(shell_dataset_dir, tmp_path, 0.5, processor, model)
     from data_gen.schema import select_prefixes
 
     expected = select_prefixes(load_split("shell", str(shell_dataset_dir), "validation", images=False), 10, 4)
@@ -72,12 +78,14 @@ def test_stop_check_decodes_validation_prompts_and_keeps_training_below_the_thre
     assert len((tmp_path / LOG_FILE).read_text().splitlines()) == 1
 
 
-def test_reaching_the_threshold_stops_training(shell_dataset_dir, tmp_path):
+def test_reaching_the_threshold_stops_training(shell_dataset_dir, tiny_gemma3_dir, tmp_path):
+    from transformers import AutoModelForImageTextToText
+
     class Measured(AccuracyStop):
         def accuracy(self, model):
             return 0.75
 
-    stop = _stop(shell_dataset_dir, tmp_path, 0.7)
+    stop = _stop(shell_dataset_dir, tmp_path, 0.7, model=AutoModelForImageTextToText.from_pretrained(tiny_gemma3_dir))
     stop.__class__ = Measured
     control = SimpleNamespace(should_training_stop=False)
     stop.on_step_end(None, SimpleNamespace(global_step=10, is_world_process_zero=True), control, model=None)

@@ -5,7 +5,7 @@ import pytest
 from data_gen.loader import load_split
 from data_gen.prompts import build_prompt
 from data_gen.schema import select_prefixes
-from evaluation.generate import generate_responses
+from inference.generate import generate_responses
 from models.loading import load_model_and_processor
 from rewards.scoring import score_example
 from sft_warmup.dataset import build_sft_dataset

@@ -10,6 +10,8 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
+from common.files import write_json
+
 PACKAGES = (
     "met-grpo", "torch", "transformers", "trl", "peft", "accelerate", "datasets", "chess", "pillow",
     "numpy", "tokenizers", "vllm", "deepspeed", "bitsandbytes",
@@ -76,6 +78,4 @@ def write_run_info(out_dir, config: dict, dataset=None) -> Path:
         info["cuda"] = torch.version.cuda if torch.cuda.is_available() else None
     except ImportError:
         pass
-    path = out_dir / "run_info.json"
-    path.write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
-    return path
+    return write_json(out_dir / "run_info.json", info)

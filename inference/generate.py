@@ -1,4 +1,4 @@
-"""Greedy batched generation with a local Hugging Face VLM (also used by the GRPO evaluation callback)."""
+"""Greedy batched generation with a local Hugging Face VLM (the evaluation backend and the training-time checks)."""
 
 from __future__ import annotations
 
