@@ -1,4 +1,5 @@
-"""`python -m evaluation run|rescore|report`: the MET-Bench settings on a local model or an OpenAI-compatible server."""
+"""`python -m evaluation run|rescore|report|represent`: the MET-Bench settings on a local model or an OpenAI-compatible
+server, and the text-vs-image representation analysis of a local model."""
 
 from __future__ import annotations
 
@@ -46,6 +47,10 @@ def build_parser() -> ArgumentParser:
     rescore.add_argument("dir")
     report = commands.add_parser("report", help="write report.md and the plots of a run again")
     report.add_argument("dir")
+
+    from evaluation.represent import add_parser as add_represent_parser
+
+    add_represent_parser(commands)
     return parser
 
 
@@ -94,6 +99,7 @@ def build_config(args: argparse.Namespace) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     from evaluation import runner
+    from evaluation.represent import RepresentError
     from evaluation.responses import ResponseFileError
 
     try:
@@ -105,12 +111,18 @@ def main(argv: list[str] | None = None) -> int:
             if failed:
                 print(f"error: {failed} examples failed; run again with --resume to retry them", file=sys.stderr)
                 return 1
+        elif args.command == "represent":
+            from evaluation.represent import run as represent
+
+            document = represent(args)
+            print(f"wrote {args.output}/representations.json ({document['count']} trajectories, "
+                  f"{len(document['layers'])} layers, {document['seconds']:.0f} s)")
         elif args.command == "rescore":
             runner.rescore(args.dir)
             print(f"rescored {args.dir}")
         else:
             runner.report(args.dir)
             print(f"wrote {args.dir}/report.md")
-    except (UsageError, runner.EvaluationError, ResponseFileError) as error:
+    except (UsageError, runner.EvaluationError, ResponseFileError, RepresentError) as error:
         return report_error(error)
     return 0
