@@ -35,6 +35,7 @@ def build_backend(config: dict):
             config["model"],
             api_key_env=config["api_key_env"],
             concurrency=config["concurrency"],
+            seed=config.get("request_seed", 0),
         )
         backend.chunk_size = max(32, config["concurrency"] * 4)
         return backend

@@ -14,6 +14,15 @@ from evaluation.settings import expand_settings
 DEFAULT_OPENAI_URL = "https://api.openai.com/v1"
 
 
+def _seed(value: str) -> int | None:
+    if value.lower() == "none":
+        return None
+    try:
+        return int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer or 'none': {value!r}") from None
+
+
 def build_parser() -> ArgumentParser:
     parser = ArgumentParser(prog="python -m evaluation", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -39,6 +48,8 @@ def build_parser() -> ArgumentParser:
     run.add_argument("--batch-size", type=int, default=16)
     run.add_argument("--max-new-tokens", type=int, help="default: per domain and prompt style")
     run.add_argument("--concurrency", type=int, default=8, help="parallel requests (openai backend)")
+    run.add_argument("--request-seed", type=_seed, default=0,
+                     help="seed sent with each request (openai backend; 'none' for a server that refuses the field)")
     run.add_argument("--dtype", default="auto", help="model dtype for the hf backend")
     run.add_argument("--few-shot-seed", type=int, default=0)
     run.add_argument("--no-progress", action="store_true")
@@ -90,6 +101,7 @@ def build_config(args: argparse.Namespace) -> dict:
         "batch_size": args.batch_size,
         "max_new_tokens": args.max_new_tokens,
         "concurrency": args.concurrency,
+        "request_seed": args.request_seed,
         "dtype": args.dtype,
         "few_shot_seed": args.few_shot_seed,
         "progress": not args.no_progress,

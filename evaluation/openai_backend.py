@@ -1,4 +1,5 @@
-"""OpenAI-compatible chat/completions backend (an API, or a vLLM server of a checkpoint); standard library only."""
+"""OpenAI-compatible chat/completions backend (an API, or a server of a checkpoint: `transformers serve`, `vllm serve`);
+standard library only, and Pillow for the images."""
 
 from __future__ import annotations
 
@@ -16,17 +17,55 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 
 RETRY_STATUS = {408, 409, 425, 429, 500, 502, 503, 504}
 AUTH_STATUS = {401, 403}
+# The request itself is refused (an unknown model, too long a prompt, a field the server does not take): every
+# other request of the run would be refused the same way, so the run stops instead of recording one failure each.
+REJECT_STATUS = {400, 402, 404, 405, 413, 422}
+MESSAGE_CHARS = 300
 
 
 class RequestFailed(RuntimeError):
     """A request that still failed after all retries (or failed in a way retrying cannot fix)."""
 
 
-class AuthRejected(RequestFailed):
-    """The server refused the credentials: every other request would fail the same way, so the run stops."""
+class RequestRejected(RequestFailed):
+    """The server refused the request in a way every other request shares: the run stops."""
+
+
+class AuthRejected(RequestRejected):
+    """The server refused the credentials."""
+
+
+def server_message(body: bytes) -> str:
+    """The error message of a reply body, on one line: OpenAI and vLLM (`{"error": {"message": ...}}`, or
+    `{"message": ...}`), FastAPI and `transformers serve` (`{"detail": ...}`), else the body's text."""
+    text = body.decode("utf-8", "replace")
+    try:
+        data = json.loads(text)
+    except ValueError:
+        data = None
+    message = None
+    if isinstance(data, dict):
+        error = data.get("error")
+        if isinstance(error, dict):
+            error = error.get("message") or error.get("detail")
+        message = error or data.get("message") or data.get("detail")
+        if isinstance(message, list):  # FastAPI's validation errors: [{"loc": [...], "msg": ...}, ...]
+            message = "; ".join(str(item.get("msg", item)) if isinstance(item, dict) else str(item) for item in message)
+    message = " ".join(str(message if message else text).split())
+    if len(message) > MESSAGE_CHARS:
+        message = message[: MESSAGE_CHARS - 3] + "..."
+    return message or "no detail"
 
 
 def image_data_url(image) -> str:
+    """A base64 PNG data URL of `image` in RGB, with any transparency composited onto white as the transformers
+    image processors do (`convert_to_rgb`): a server decodes a PNG to RGB by dropping the alpha channel, which would
+    turn a transparent background black and show it other pixels than the local backend's processor sees."""
+    from PIL import Image
+
+    if "A" in image.getbands() or image.info.get("transparency") is not None:
+        image = image.convert("RGBA")
+        image = Image.alpha_composite(Image.new("RGBA", image.size, (255, 255, 255, 255)), image)
     buffer = io.BytesIO()
     image.convert("RGB").save(buffer, format="PNG")
     return "data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode("ascii")
@@ -69,6 +108,7 @@ class OpenAIBackend:
         max_retries: int = 5,
         timeout_s: float = 600.0,
         backoff_s: float = 1.0,
+        seed: int | None = 0,
     ):
         self.url = base_url.rstrip("/") + "/chat/completions"
         self.model = model
@@ -78,6 +118,7 @@ class OpenAIBackend:
         self.max_retries = max_retries
         self.timeout_s = timeout_s
         self.backoff_s = backoff_s
+        self.seed = seed  # sent with each request; servers that take one (OpenAI, vLLM, transformers) use it
 
     def _post(self, body: dict) -> dict:
         headers = {"Content-Type": "application/json"}
@@ -94,7 +135,7 @@ class OpenAIBackend:
             hint = f"${self.api_key_env} is not set; export it, or name another variable with --api-key-env"
         else:
             hint = f"the key in ${self.api_key_env} was refused"
-        return f"HTTP {code} from {self.url}: {hint} ({detail.strip()[:120] or 'no detail'})"
+        return f"HTTP {code} from {self.url}: {hint} ({detail[:120]})"
 
     def complete(self, prompt: dict, max_new_tokens: int) -> str:
         body = {
@@ -103,15 +144,19 @@ class OpenAIBackend:
             "temperature": 0,
             "max_tokens": max_new_tokens,
         }
+        if self.seed is not None:
+            body["seed"] = self.seed
         for attempt in range(self.max_retries + 1):
             wait = self.backoff_s * (2**attempt) * (1 + random.random() * 0.25)
             try:
                 reply = self._post(body)
                 return reply["choices"][0]["message"].get("content") or ""
             except urllib.error.HTTPError as error:
-                detail = error.read()[:300].decode("utf-8", "replace")
+                detail = server_message(error.read()[:4000])
                 if error.code in AUTH_STATUS:
                     raise AuthRejected(self._auth_message(error.code, detail)) from None
+                if error.code in REJECT_STATUS:
+                    raise RequestRejected(f"HTTP {error.code} from {self.url}: {detail}") from None
                 if error.code not in RETRY_STATUS or attempt == self.max_retries:
                     raise RequestFailed(f"HTTP {error.code} from {self.url}: {detail}") from None
                 retry_after = error.headers.get("Retry-After") if error.headers else None
@@ -135,18 +180,19 @@ class OpenAIBackend:
     ) -> list:
         """Completions in input order; a prompt whose request failed gets its RequestFailed instead of a str.
 
-        AuthRejected is raised instead, after the requests in flight end: answers already saved stay saved."""
+        On the first RequestRejected, the queued requests are not sent and it is raised once those in flight end;
+        the answers that came back meanwhile are passed to `on_batch` first, so a resumed run does not ask again."""
         from tqdm.auto import tqdm
 
         results: list = [None] * len(prompts)
-        refused: list[AuthRejected] = []  # set by the first refusal; queued requests then are not sent
+        refused: list[RequestRejected] = []  # set by the first refusal; queued requests then are not sent
 
         def request(prompt: dict) -> str:
             if refused:
                 raise refused[0]
             try:
                 return self.complete(prompt, max_new_tokens)
-            except AuthRejected as error:
+            except RequestRejected as error:
                 refused.append(error)
                 raise
 
@@ -155,16 +201,20 @@ class OpenAIBackend:
         ) as bar:
             futures = {pool.submit(request, prompt): i for i, prompt in enumerate(prompts)}
             for future in as_completed(futures):
+                if future.cancelled():
+                    continue
                 i = futures[future]
                 try:
                     results[i] = future.result()
-                except AuthRejected:
+                except RequestRejected:
                     for pending in futures:
                         pending.cancel()
-                    raise
+                    continue
                 except RequestFailed as error:
                     results[i] = error
                 if on_batch is not None:
                     on_batch([i], [results[i]])
                 bar.update(1)
+        if refused:
+            raise refused[0]
         return results

@@ -10,7 +10,7 @@ import datasets
 
 from common.cli import one_line
 from common.files import write_json
-from evaluation.openai_backend import AuthRejected
+from evaluation.openai_backend import AuthRejected, RequestRejected
 from evaluation.perception import fallback_action_text, image_digest, parse_perceived_action, perception_summary
 from evaluation.responses import ResponseFileError, ResponseStore
 from evaluation.settings import FEW_SHOT_COUNT, PERCEPTION_MAX_NEW_TOKENS, Setting, default_max_new_tokens, file_stem
@@ -412,8 +412,8 @@ def run(config: dict, *, resume: bool = False, backend=None) -> dict:
         few = few_shot.get((setting.domain, setting.num_actions))
         try:
             SettingRun(key, setting, rows, stores[key], backend, data, config, few).run()
-        except AuthRejected as error:  # answers saved so far stay; --resume goes on from them
-            raise EvaluationError(str(error)) from None
+        except RequestRejected as error:  # answers saved so far stay; --resume goes on from them
+            raise EvaluationError(str(error) if isinstance(error, AuthRejected) else f"{key}: {error}") from None
     return write_outputs(out_dir, config, settings, stores)
 
 
