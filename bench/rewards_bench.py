@@ -1,9 +1,11 @@
 """Speed of the chess per-square reward against a straightforward scorer, on one core.
 
-Scores GRPO-like batches of chain-of-thought completions (about 2,000 characters each, 8 per prompt)
-with rewards.REWARDS["chess_per_square"] and with a scorer that tries chess.Board(...) on every
-six-token window of the final-answer line and compares squares with piece_at. Both must give the
-same rewards; the script prints both times and their ratio.
+Scores GRPO-like batches of distinct chain-of-thought completions (about 2,000 characters each, 8 per prompt)
+with rewards.REWARDS["chess_per_square"] and with an independent straightforward scorer that parses the
+evaluator's way: every line from the bottom, the first one holding "final answer" and exactly one six-token
+window that chess.Board(...) accepts once `\\boxed` and the protocol's punctuation are spaces, then squares
+compared with piece_at. It shares no code with rewards. Both must give identical rewards; the script prints
+both times and their ratio.
 
     python bench/rewards_bench.py [--completions 10000] [--seed 0]
 """
@@ -18,10 +20,25 @@ import chess
 
 from rewards import REWARDS
 from rewards.fen import clear_caches
-from rewards.parsing import answer_tokens
 
 GROUP_SIZE = 8
 TARGET_CHARS = 2000
+SPACED = "`*[](){}'\",;:."
+
+
+def _evaluator_board(line: str):
+    """The one board of a final-answer line, read the evaluator's way, or None."""
+    line = line.replace("\\boxed{", " ").replace("\\boxed", " ")
+    for char in SPACED:
+        line = line.replace(char, " ")
+    tokens = line.split()
+    boards = []
+    for i in range(len(tokens) - 5):
+        try:
+            boards.append(chess.Board(" ".join(tokens[i:i + 6])))
+        except ValueError:
+            pass
+    return boards[0] if len(boards) == 1 else None
 
 
 def naive_chess_reward(completions, final_state, **kwargs) -> list[float]:
@@ -29,22 +46,12 @@ def naive_chess_reward(completions, final_state, **kwargs) -> list[float]:
     for completion, target in zip(completions, final_state):
         prediction = None
         for line in reversed(completion.splitlines()):
-            if "final answer" not in line.lower():
-                continue
-            tokens = answer_tokens(line)
-            boards = []
-            for i in range(len(tokens) - 5):
-                try:
-                    boards.append(chess.Board(" ".join(tokens[i:i + 6])))
-                except ValueError:
-                    pass
-            if len(boards) == 1:
-                prediction = boards[0]
+            if "final answer" in line.lower() and (prediction := _evaluator_board(line)) is not None:
                 break
         if prediction is None:
             rewards.append(0.0)
             continue
-        truth = chess.Board(target)
+        truth = chess.Board(target.splitlines()[0].replace("`", "").replace("*", "").strip())
         same = sum(prediction.piece_at(sq) == truth.piece_at(sq) for sq in chess.SQUARES)
         rewards.append(same / 64)
     return rewards
@@ -80,15 +87,21 @@ def answer_line(rng: random.Random, fens: list[str]) -> str:
     kind = rng.random()
     if kind < 0.4:
         fen = fens[-1]
-    elif kind < 0.7:
+    elif kind < 0.65:
         fen = rng.choice(fens)
-    elif kind < 0.8:
+    elif kind < 0.75:
         fen = fens[-1].replace("/", "", 1)  # two ranks run together: not a FEN
-    elif kind < 0.9:
+    elif kind < 0.8:
         return "I am not sure about the final position."
+    elif kind < 0.85:
+        return f"FINAL ANSWER: {fens[-1]}!"  # "!" touches the last field: the evaluator reads no FEN
+    elif kind < 0.9:
+        return "FINAL ANSWER: " + ",".join(fens[-1].split())  # comma-separated fields parse
     else:
         return f"FINAL ANSWER: {fens[-1]} or maybe {fens[-2]}"
-    return rng.choice(["FINAL ANSWER: {}", "**FINAL ANSWER:** `{}`", "FINAL ANSWER: [{}]."]).format(fen)
+    forms = ["FINAL ANSWER: {}", "**FINAL ANSWER:** `{}`", "FINAL ANSWER: [{}].", "FINAL ANSWER:{}",
+             "Final answer: \\boxed{{{}}}"]
+    return rng.choice(forms).format(fen)
 
 
 def build_batch(n: int, seed: int) -> tuple[list[str], list[str]]:
@@ -102,40 +115,55 @@ def build_batch(n: int, seed: int) -> tuple[list[str], list[str]]:
     return completions[:n], targets[:n]
 
 
-def best_time(fn, completions, targets, repeats: int, cold: bool) -> tuple[float, list[float]]:
-    """Fastest of `repeats` runs (the machine may be shared); cold runs start with empty caches."""
-    best, result = float("inf"), None
+def timed(fn, completions, targets, cold: bool) -> tuple[float, list[float]]:
+    if cold:
+        clear_caches()
+    start = time.perf_counter()
+    result = fn(completions, final_state=targets)
+    return time.perf_counter() - start, result
+
+
+def best_times(completions, targets, repeats: int) -> dict:
+    """Fastest of `repeats` rounds for each scorer; the rounds alternate the scorers, so load from other work
+    on the machine falls on all of them alike. Cold runs start with empty caches, warm ones right after one."""
+    scorers = {"naive": (naive_chess_reward, False), "cold": (REWARDS["chess_per_square"], True),
+               "warm": (REWARDS["chess_per_square"], False)}
+    best = {name: (float("inf"), None) for name in scorers}
     for _ in range(repeats):
-        if cold:
-            clear_caches()
-        start = time.perf_counter()
-        result = fn(completions, final_state=targets)
-        best = min(best, time.perf_counter() - start)
-    return best, result
+        for name, (fn, cold) in scorers.items():
+            seconds, result = timed(fn, completions, targets, cold)
+            best[name] = (min(best[name][0], seconds), result)
+    return best
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--completions", type=int, default=10000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args(argv)
     if args.completions < 1 or args.repeats < 1:
         print("error: --completions and --repeats must be at least 1", file=sys.stderr)
         return 2
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core, as the trainer's reward call gets
     completions, targets = build_batch(args.completions, args.seed)
-    fast = REWARDS["chess_per_square"]
-    naive_s, naive = best_time(naive_chess_reward, completions, targets, args.repeats, cold=False)
-    fast_cold_s, cold = best_time(fast, completions, targets, args.repeats, cold=True)
-    fast_warm_s, warm = best_time(fast, completions, targets, args.repeats, cold=False)
-    assert cold == naive and warm == naive, "the fast reward disagrees with the straightforward scorer"
+    assert len(set(completions)) == len(completions), "the completions are meant to be distinct"
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
+    try:
+        if cores:
+            os.sched_setaffinity(0, {min(cores)})  # one core, as the trainer's reward call gets
+        best = best_times(completions, targets, args.repeats)
+    finally:
+        if cores:
+            os.sched_setaffinity(0, cores)
+    (naive_s, naive), (fast_cold_s, cold), (fast_warm_s, warm) = best["naive"], best["cold"], best["warm"]
+    if not cold == warm == naive:
+        print("error: the reward disagrees with the straightforward scorer", file=sys.stderr)
+        return 1
     mean_chars = sum(map(len, completions)) / len(completions)
     print(f"{len(completions)} completions, {mean_chars:.0f} chars on average, "
           f"mean reward {sum(naive) / len(naive):.3f}, identical rewards: yes")
-    print(f"best of {args.repeats} runs each; cold = caches emptied before the run, "
-          f"warm = every FEN already seen")
+    print(f"best of {args.repeats} alternating rounds; cold = caches emptied before the run, "
+          f"warm = every answer already seen")
     print(f"straightforward scorer : {naive_s:8.3f} s")
     print(f"chess_per_square (cold): {fast_cold_s:8.3f} s   {naive_s / fast_cold_s:6.1f}x faster")
     print(f"chess_per_square (warm): {fast_warm_s:8.3f} s   {naive_s / fast_warm_s:6.1f}x faster")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import re
 
-from rewards.confidence import wilson_interval
+from rewards.confidence import rate_metric
 
 _UCI = re.compile(r"\b([a-h][1-8])\s*(?:-|to|\s)?\s*([a-h][1-8])([qrbn])?\b", re.IGNORECASE)
 _SWAP = re.compile(r"\b([1-3])\s*(?:swap|swaps|swapped|and|with|<->|-|,)\s*([1-3])\b", re.IGNORECASE)
@@ -44,11 +44,6 @@ def image_digest(image) -> str:
 def perception_summary(records: list[dict]) -> dict:
     """Fraction of image actions read correctly over the finished cascaded records, with a Wilson interval."""
     outcomes = [item["correct"] for record in records for item in record.get("perception", [])]
-    correct, total = sum(outcomes), len(outcomes)
-    lower, upper = wilson_interval(correct, total)
-    return {
-        "perception_accuracy": correct / total if total else 0.0,
-        "perception_accuracy_ci_lower": lower,
-        "perception_accuracy_ci_upper": upper,
-        "perception_count": total,
-    }
+    summary = rate_metric("perception_accuracy", sum(map(bool, outcomes)), len(outcomes))
+    summary["perception_count"] = len(outcomes)
+    return summary

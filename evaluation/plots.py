@@ -12,10 +12,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib import ticker  # noqa: E402
 
 
-def _point(entry: dict) -> tuple[float, float, float]:
+def _point(entry: dict) -> tuple[float, float, float] | None:
+    """(value, error below, error above) in percent; no bar without an interval, no point without a value."""
+    if entry.get("accuracy") is None:
+        return None
     value = 100 * entry["accuracy"]
-    lower = 100 * entry.get("accuracy_ci_lower", entry["accuracy"])
-    upper = 100 * entry.get("accuracy_ci_upper", entry["accuracy"])
+    lower, upper = entry.get("accuracy_ci_lower"), entry.get("accuracy_ci_upper")
+    lower = value if lower is None else 100 * lower
+    upper = value if upper is None else 100 * upper
     return value, max(0.0, value - lower), max(0.0, upper - value)
 
 
@@ -74,7 +78,8 @@ def write_plots(out_dir, config: dict, summary: dict) -> list[Path]:
                       key=lambda item: (_modality_order(item[1]), item[1]["style"], item[1]["num_actions"]))
         by_length = defaultdict(list)
         for key, s in mine:
-            by_length[f"{_modality_label(s)}, {s['style']}"].append((s["num_actions"], _point(summary[key])))
+            if (point := _point(summary[key])) is not None:
+                by_length[f"{_modality_label(s)}, {s['style']}"].append((s["num_actions"], point))
         if len({s["num_actions"] for _, s in mine}) > 1:
             path = out_dir / f"{domain}_accuracy_vs_actions.png"
             title = f"{label}: {domain} accuracy vs number of actions"
@@ -82,7 +87,8 @@ def write_plots(out_dir, config: dict, summary: dict) -> list[Path]:
         by_fraction = defaultdict(list)
         for key, s in sorted(mine, key=lambda item: (item[1]["style"], item[1]["num_actions"])):
             name = f"{s['style']}, {s['num_actions']} action{'s' if s['num_actions'] != 1 else ''}"
-            by_fraction[name].append((_image_fraction(s), _point(summary[key])))
+            if (point := _point(summary[key])) is not None:
+                by_fraction[name].append((_image_fraction(s), point))
         has_mixed = any(s["modality"] == "mixed" for _, s in mine)
         if has_mixed and any(len({x for x, _ in pts}) > 1 for pts in by_fraction.values()):
             path = out_dir / f"{domain}_accuracy_vs_image_fraction.png"

@@ -17,14 +17,16 @@ CHESS_STRONG = (("exact_match", "EXACT"), ("changed_square_accuracy", "CHANGED")
 
 
 def percent(entry: dict | None, metric: str = "accuracy") -> str:
-    """`91.6 ± 0.3` from fractions (value and its 95% interval); `-` when absent."""
-    if not entry or metric not in entry:
+    """`91.6 ± 0.3` from fractions (value and the half-width of its 95% interval); the value alone when it has
+    no interval (too few examples), `-` when there is no value (absent, or no example to measure it on)."""
+    if not entry or entry.get(metric) is None:
         return "-"
     value = 100 * entry[metric]
-    lower, upper = entry.get(f"{metric}_ci_lower"), entry.get(f"{metric}_ci_upper")
-    if lower is None or upper is None:
-        return f"{value:.1f}"
-    return f"{value:.1f} ± {100 * (upper - lower) / 2:.1f}"
+    half = entry.get(f"{metric}_pm")
+    if half is None and f"{metric}_pm" not in entry:  # summaries written before the half-widths were stored
+        lower, upper = entry.get(f"{metric}_ci_lower"), entry.get(f"{metric}_ci_upper")
+        half = None if lower is None or upper is None else (upper - lower) / 2
+    return f"{value:.1f}" if half is None else f"{value:.1f} ± {100 * half:.1f}"
 
 
 def published_percent(entry: dict | None, metric: str = "accuracy") -> str:
@@ -128,7 +130,9 @@ def _cascaded_table(ctx: ReportContext, domain: str, num_actions: int) -> list[s
         return []
     text = ctx.entry(domain, "text", "chain-of-thought", num_actions)
     image = ctx.entry(domain, "image", "chain-of-thought", num_actions)
-    delta = f"{100 * (cascaded['accuracy'] - image['accuracy']):+.1f}" if image else "-"
+    delta = "-"
+    if image and cascaded.get("accuracy") is not None and image.get("accuracy") is not None:
+        delta = f"{100 * (cascaded['accuracy'] - image['accuracy']):+.1f}"
     rows = [[ctx.label, percent(cascaded, "perception_accuracy"), percent(text), percent(image), percent(cascaded), delta]]
     pub = ctx.published(domain, "cascaded", "image", num_actions)
     if pub:

@@ -26,8 +26,10 @@ def read_eval_lines(path: str) -> list[dict]:
 
 
 def _cell(line: dict | None) -> str:
-    if line is None:
+    if line is None or line.get("accuracy") is None:
         return "n/a"
+    if line.get("accuracy_ci_lower") is None or line.get("accuracy_ci_upper") is None:
+        return f"{100 * line['accuracy']:.1f}"  # too few examples for an interval
     accuracy, lower, upper = (100 * line[k] for k in ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper"))
     if abs((upper - accuracy) - (accuracy - lower)) < 0.05:
         return f"{accuracy:.1f} ± {(upper - lower) / 2:.1f}"
@@ -76,11 +78,15 @@ def cross_modal_plot(lines: list[dict], domain: str, path: str) -> None:
     lines = sorted((line for line in lines if line["domain"] == domain), key=lambda line: line["step"])
     figure, axis = plt.subplots(figsize=(6, 4))
     for key in _columns(lines):
-        series = [line for line in lines if modality_key(line["modality"], line.get("image_fraction")) == key]
+        series = [line for line in lines if modality_key(line["modality"], line.get("image_fraction")) == key
+                  and line.get("accuracy") is not None]
         steps = [line["step"] for line in series]
         axis.plot(steps, [100 * line["accuracy"] for line in series], marker="o", label=key)
-        axis.fill_between(steps, [100 * line["accuracy_ci_lower"] for line in series],
-                          [100 * line["accuracy_ci_upper"] for line in series], alpha=0.2)
+        # a line without an interval (too few examples) shades nothing around its point
+        bounds = [(line.get("accuracy_ci_lower"), line.get("accuracy_ci_upper")) for line in series]
+        axis.fill_between(steps, [100 * (lo if lo is not None else line["accuracy"]) for (lo, _), line in zip(bounds, series)],
+                          [100 * (hi if hi is not None else line["accuracy"]) for (_, hi), line in zip(bounds, series)],
+                          alpha=0.2)
     axis.set_xlabel("training step")
     axis.set_ylabel("accuracy (%)")
     axis.set_title(f"{domain}: cross-modal accuracy during GRPO")

@@ -21,8 +21,10 @@ EVAL_NAMES = ("base", "sft", "grpo")
 
 
 def _cell(entry: dict | None) -> str:
-    if not entry:
+    if not entry or entry.get("accuracy") is None:
         return "-"
+    if entry.get("accuracy_ci_lower") is None or entry.get("accuracy_ci_upper") is None:
+        return f"{100 * entry['accuracy']:.1f}"  # too few examples for an interval
     half = (entry["accuracy_ci_upper"] - entry["accuracy_ci_lower"]) / 2
     return f"{100 * entry['accuracy']:.1f} ± {100 * half:.1f}"
 
@@ -86,13 +88,15 @@ def accuracy_figure(path: Path, summaries: dict, trained: str, modalities: list[
         xs, ys, errors = [], [], [[], []]
         for i, stage in enumerate(EVAL_NAMES):
             entry = summaries[stage].get(f"{DOMAIN}-{modality}")
-            if not entry:
+            if not entry or entry.get("accuracy") is None:
                 continue
             xs.append(i + (k - (len(modalities) - 1) / 2) * width)
             ys.append(100 * entry["accuracy"])
-            # max(0, ...): the Wilson bounds of 0% or 100% can miss the point by a rounding error
-            errors[0].append(max(0.0, 100 * (entry["accuracy"] - entry["accuracy_ci_lower"])))
-            errors[1].append(max(0.0, 100 * (entry["accuracy_ci_upper"] - entry["accuracy"])))
+            # max(0, ...): the Wilson bounds of 0% or 100% can miss the point by a rounding error;
+            # no bound (too few examples for an interval): no bar
+            lower, upper = entry.get("accuracy_ci_lower"), entry.get("accuracy_ci_upper")
+            errors[0].append(0.0 if lower is None else max(0.0, 100 * (entry["accuracy"] - lower)))
+            errors[1].append(0.0 if upper is None else max(0.0, 100 * (upper - entry["accuracy"])))
         label = f"{modality} ({'trained' if modality == trained else 'held out'})"
         bars = ax.bar(xs, ys, width, yerr=errors, capsize=3, label=label)
         ax.bar_label(bars, fmt="%.1f", fontsize=7, padding=2)

@@ -23,6 +23,16 @@ _ROW_CHARS = frozenset("12345678pnbrqkPNBRQK~")
 # python-chess rejects two digits in a row and a "~" that does not follow a piece.
 _ROW_FORBIDDEN = re.compile(r"[1-8]{2}|(?<![pnbrqkPNBRQK])~")
 _SQUARE_NAMES = frozenset(chess.SQUARE_NAMES)
+_CACHED = []
+
+
+def cached(maxsize: int = _CACHE_SIZE):
+    """functools.lru_cache that clear_caches() also empties."""
+    def decorate(function):
+        wrapped = lru_cache(maxsize=maxsize)(function)
+        _CACHED.append(wrapped)
+        return wrapped
+    return decorate
 
 
 def _board_accepts(fen: str) -> bool:
@@ -33,7 +43,7 @@ def _board_accepts(fen: str) -> bool:
     return True
 
 
-@lru_cache(maxsize=4096)
+@cached(maxsize=4096)
 def _row_squares(row: str) -> str | None:
     """One ASCII rank of a placement field as 8 characters, or None when python-chess rejects it."""
     if not _ROW_CHARS.issuperset(row) or _ROW_FORBIDDEN.search(row):
@@ -57,7 +67,7 @@ def _clock_ok(field: str) -> bool:
         return False
 
 
-@lru_cache(maxsize=_CACHE_SIZE)
+@cached()
 def accepts_fen(fen: str) -> bool:
     """True when chess.Board(fen) raises nothing (1 to 6 whitespace-separated fields)."""
     if not isinstance(fen, str):
@@ -75,7 +85,22 @@ def accepts_fen(fen: str) -> bool:
             and (fullmove is None or _clock_ok(fullmove)))
 
 
-@lru_cache(maxsize=_CACHE_SIZE)
+@cached()
+def canonical_fen(fen: str) -> str | None:
+    """python-chess's own FEN of the position (`chess.Board(fen).fen()`), or None when it rejects `fen`.
+
+    Exact FEN compares these: an en-passant square with no legal capture, castling rights the position no
+    longer allows, or clocks written `00` do not tell two FENs apart.
+    """
+    if not isinstance(fen, str) or not accepts_fen(fen):
+        return None
+    try:
+        return chess.Board(fen).fen()
+    except Exception:
+        return None
+
+
+@cached()
 def is_legal_position(fen: str) -> bool:
     """True when python-chess reports the position valid (board.is_valid())."""
     try:
@@ -84,7 +109,7 @@ def is_legal_position(fen: str) -> bool:
         return False
 
 
-@lru_cache(maxsize=_CACHE_SIZE)
+@cached()
 def placement_squares(placement: str) -> str | None:
     """The 64 squares of a piece-placement field as a string, or None when python-chess rejects it."""
     if placement.isascii():
@@ -102,14 +127,14 @@ def fen_squares(fen) -> str | None:
     return _fen_squares(fen) if isinstance(fen, str) else None
 
 
-@lru_cache(maxsize=_CACHE_SIZE)
+@cached()
 def _fen_squares(fen: str) -> str | None:
     if not accepts_fen(fen):
         return None
     return placement_squares(fen.split()[0])
 
 
-@lru_cache(maxsize=_CACHE_SIZE)
+@cached()
 def matching_squares(predicted: str, target: str) -> int:
     """How many of the 64 squares hold the same thing in two 64-character (ASCII) boards."""
     if predicted == target:
@@ -121,6 +146,5 @@ def matching_squares(predicted: str, target: str) -> int:
 
 def clear_caches() -> None:
     """Forget every cached result (for measurements that start cold)."""
-    for cached in (accepts_fen, is_legal_position, placement_squares, _fen_squares, matching_squares,
-                   _row_squares):
-        cached.cache_clear()
+    for function in _CACHED:
+        function.cache_clear()

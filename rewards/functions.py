@@ -1,16 +1,18 @@
 """GRPO reward functions with TRL's signature: f(completions, **columns) -> list[float].
 
 The ground truth comes in the `final_state` column (chess: a FEN string; shell: an int or a digit
-string). Every function returns one float in [0, 1] per completion and never raises: a missing,
-malformed or unparseable answer or target gives 0.0.
+string), read as the evaluator reads it (rewards.scoring.read_state). Answers are parsed by the evaluator's
+rules (rewards.parsing), so a reward is exactly the score the evaluator gives the completion. Every function
+returns one float in [0, 1] per completion and never raises: a missing, malformed or unparseable answer or
+target gives 0.0.
 """
 
 from collections.abc import Mapping
 from itertools import islice
 
-from .fen import fen_squares, matching_squares
+from .fen import cached, fen_squares, matching_squares
 from .parsing import parse_chess_answer, parse_shell_answer
-from .scoring import SHELL_CHOICES, normalise_fen, shell_target
+from .scoring import SHELL_CHOICES, read_state, shell_target
 
 
 def _column(values, n: int) -> list:
@@ -48,11 +50,16 @@ def _chess_score(completion, target) -> float:
     prediction = parse_chess_answer(completion)
     if prediction is None:
         return 0.0
-    target_fen = normalise_fen(target)
-    target_board = fen_squares(target_fen) if target_fen else None
+    target_board = _target_squares(target) if isinstance(target, str) else fen_squares(read_state(target))
     if target_board is None:
         return 0.0
     return matching_squares(fen_squares(prediction), target_board) / 64
+
+
+@cached()
+def _target_squares(target: str) -> str | None:
+    """The 64 squares of a chess target as the evaluator reads it (cached: a GRPO group shares its target)."""
+    return fen_squares(read_state(target))
 
 
 def _shell_score(completion, target) -> float:
@@ -88,12 +95,14 @@ def shell_binary(completions, final_state=None, **kwargs) -> list[float]:
 
 
 def format_reward(completions, final_state=None, **kwargs) -> list[float]:
-    """1.0 when the completion ends its reasoning with a final-answer line the domain's parser accepts.
+    """1.0 when the completion gives its answer in the asked format and the evaluator's parser reads it.
 
     The domain of each example is read from its final_state: a string with "/" is a chess FEN, an int
     or digit string a shell position; with no usable final_state either parser may accept. Chess needs
-    its "final answer" line with one valid FEN; shell needs a "final answer:" marker followed by a valid
-    choice (a bare "2" with no marker is parsed by shell_binary but is not well formatted).
+    a "final answer" line with exactly one valid FEN (all the chess parser reads); shell needs the
+    evaluator's `final answer:` marker followed by a valid choice (a bare "2" with no marker is read by
+    shell_binary, but it is not the "FINAL ANSWER: ..." the prompts ask for). So format is 1.0 only where
+    the domain's parser finds an answer, and never for a sentence that merely mentions a number.
     """
     return _each(completions, [final_state], _format_score)
 

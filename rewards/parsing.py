@@ -1,117 +1,152 @@
-"""Answer parsers, following the MET-Bench parsing rules.
+"""Answer parsers: the MET-Bench evaluator's rules, read from its protocol rule by rule.
 
-Chess: read the lines from the last one upward and take the first line that contains
-"final answer" (any case) and holds exactly one six-field FEN that python-chess accepts,
-once markdown and punctuation around its whitespace-separated tokens are removed.
+Chess: split the response with str.splitlines() and walk the lines from the last one upward (the whole
+response, never a tail). Skip a line unless it contains "final answer" (any case). In the line, replace
+`\\boxed{` and `\\boxed` by a space, then each of SPACED_CHARS by a space; nothing else is removed (a FEN
+touching `!`, `$`, `<`, `_` or a curly quote does not parse). Split on whitespace: every six consecutive
+tokens that python-chess accepts (`chess.Board(fen)` raises nothing) are a candidate, and the line is the
+answer when it holds exactly one; otherwise go on upward.
 
-Shell: take the first line after the last "final answer:" marker (any case; markdown such as
-"**FINAL ANSWER**:" is allowed around the colon), or the whole response when there is no marker;
-remove markdown, LaTeX commands such as \\boxed{} and brackets; the text must then hold exactly one
-number, and that number must be a choice (1, 2 or 3). "choice 2", "shell 2", "#2" and "2." are
-accepted; "1 or 2", "0", "2.5", "12" and "-1" are not.
+Shell: strip the response; after the last match of `final\\s+answer\\s*:\\s*` (any case; the marker swallows
+newlines, so "FINAL ANSWER:\\n2" reads 2) strip and keep the first line; with no marker keep the whole
+stripped response. Remove `\\boxed`, then the characters `` ` * { } [ ] ``, then strip. What is left must
+match whole `(?:(?:choice|candidate|shell)\\s*#?\\s*)?([1-3])[.!]?` (any case): "2", "2.", "shell 2",
+"Shell #2", "[2]", "**2**" are answers; "#2", "(2)", "'2'", "position 2", "1 or 2", "2.5" are not.
 
-Inputs of any type are accepted; anything that is not an answer gives None. Long inputs are cut to
-their last MAX_RESPONSE_CHARS characters first.
+Inputs of any type are accepted; anything that is not an answer gives None.
 """
 
 import re
 
-from .fen import accepts_fen
+from .fen import accepts_fen, cached
 from .text import completion_text
 
-_CHESS_MARKER = "final answer"
-# Line boundaries of str.splitlines() other than "\n" (the non-ASCII ones only occur in non-ASCII text).
-_RARE_LINE_BREAKS = ("\r", "\x0b", "\x0c", "\x1c", "\x1d", "\x1e")
-# Removed from both ends of every token: markdown, brackets, quotes and sentence punctuation.
-# "-" (an empty castling / en-passant field), "/" and "~" (a promoted piece) belong to FENs and stay.
-TOKEN_STRIP = "*_`'\"[](){}<>.,;:!?|$\\#=\u201c\u201d\u2018\u2019\u00ab\u00bb"
-_LATEX_COMMAND = re.compile(r"\\[A-Za-z]+")
+CHESS_MARKER = "final answer"
+# Turned into spaces anywhere in a chess answer line, after `\boxed{` and `\boxed`.
+SPACED_CHARS = "`*[](){}'\",;:."
+_TO_SPACE = str.maketrans(dict.fromkeys(SPACED_CHARS, " "))
+_TO_SPACE_BYTES = bytes.maketrans(SPACED_CHARS.encode("ascii"), b" " * len(SPACED_CHARS))
+# Line boundaries of str.splitlines() other than "\n" that are ASCII (the others only occur in non-ASCII text).
+_RARE_LINE_BREAK = re.compile("[\r\x0b\x0c\x1c\x1d\x1e]")
 
-_SHELL_MARKER = re.compile(r"final[ \t]+answer[*_`~ \t]*:", re.IGNORECASE)
-_SHELL_NOISE = re.compile(r"\\[A-Za-z]+|[*_`~\[\](){}<>\"'|$\\]")
-# A number, with its sign when the sign does not join it to a preceding word ("shell-2" is 2).
-_NUMBER = re.compile(r"(?:(?<![A-Za-z0-9])[-+\u2212])?[0-9]+(?:[.,][0-9]+)*")
+_SHELL_MARKER = re.compile(r"final\s+answer\s*:\s*", re.IGNORECASE)
+_SHELL_REMOVED = str.maketrans(dict.fromkeys("`*{}[]"))
+
+
+def _shell_answer_pattern(num_choices: int) -> re.Pattern:
+    # `\s*#?\s*` written as `\s*(?:#\s*)?`: the same strings, without trying every split of a long run of
+    # whitespace between two `\s*` (quadratic in its length).
+    return re.compile(rf"(?:(?:choice|candidate|shell)\s*(?:#\s*)?)?([1-{num_choices}])[.!]?", re.IGNORECASE)
+
+
+_SHELL_ANSWERS = {n: _shell_answer_pattern(n) for n in range(1, 10)}
 
 
 def answer_tokens(line: str) -> list[str]:
-    """The whitespace-separated tokens of a line, stripped of surrounding markdown and punctuation."""
-    if "\\" in line:
-        line = _LATEX_COMMAND.sub(" ", line)
-    tokens = []
-    for raw in line.split():
-        token = raw.strip(TOKEN_STRIP)
-        if token:
-            tokens.append(token)
-    return tokens
+    """The whitespace-separated tokens of a chess answer line, `\\boxed` and SPACED_CHARS turned into spaces."""
+    if "\\boxed" in line:
+        line = line.replace("\\boxed{", " ").replace("\\boxed", " ")
+    if line.isascii():  # the same mapping on bytes, about ten times faster than str.translate
+        return line.encode("ascii").translate(_TO_SPACE_BYTES).decode("ascii").split()
+    return line.translate(_TO_SPACE).split()
 
 
 def fens_in_tokens(tokens: list[str]) -> list[str]:
     """Every six-token window that python-chess accepts as a FEN, joined by single spaces.
 
-    The checks before accepts_fen are only ones python-chess also requires (8 rows, turn w/b),
-    so they change no answer, they only skip hopeless windows.
+    The checks before accepts_fen are ones python-chess also makes (a turn field of exactly "w" or "b", a
+    placement of eight ranks), so they change no answer, they only skip hopeless windows.
     """
     found = []
     for i in range(len(tokens) - 5):
-        if tokens[i + 1] in ("w", "b") and tokens[i].count("/") == 7:
+        if "/" in tokens[i] and tokens[i + 1] in ("w", "b") and tokens[i].count("/") == 7:
             candidate = " ".join(tokens[i:i + 6])
             if accepts_fen(candidate):
                 found.append(candidate)
     return found
 
 
-def _marker_lines_from_bottom(text: str, lowered: str):
-    """The lines (as str.splitlines() cuts them) that contain the chess marker, last one first."""
-    if not text.isascii() or any(c in text for c in _RARE_LINE_BREAKS):
+def _marker_lines_from_bottom(text: str):
+    """The lines (as str.splitlines() cuts them) whose lower() contains the chess marker, last one first.
+
+    The protocol says "any case"; str.lower() is the stricter reading of it than a case-insensitive regex
+    (which would also take a dotless "ı" or a long "ſ" for the ASCII letters).
+    """
+    lowered = text.lower()
+    if CHESS_MARKER not in lowered:  # lower() of the whole text contains the lower() of each line
+        return
+    if not text.isascii():  # lower() may change lengths (İ -> i̇), and more characters end lines
         for line in reversed(text.splitlines()):
-            if _CHESS_MARKER in line.lower():
+            if CHESS_MARKER in line.lower():
                 yield line
         return
-    # Only "\n" ends lines here, and lower() keeps positions: jump from marker to marker.
-    pos = lowered.rfind(_CHESS_MARKER)
+    # lower() keeps positions in ASCII text: jump from marker to marker along the "\n"-separated segments.
+    # A marker holds no line break, so the lines holding one lie inside the segments holding one; a segment
+    # with another ASCII line break is cut by splitlines() itself.
+    pos = lowered.rfind(CHESS_MARKER)
     while pos >= 0:
         start = text.rfind("\n", 0, pos) + 1
         end = text.find("\n", pos)
-        yield text[start:] if end < 0 else text[start:end]
-        pos = lowered.rfind(_CHESS_MARKER, 0, start)
+        segment = text[start:] if end < 0 else text[start:end]
+        if _RARE_LINE_BREAK.search(segment):
+            for line in reversed(segment.splitlines()):
+                if CHESS_MARKER in line.lower():
+                    yield line
+        else:
+            yield segment
+        pos = lowered.rfind(CHESS_MARKER, 0, start)
 
 
 def parse_chess_answer(response) -> str | None:
-    """The predicted FEN (its six fields joined by single spaces), or None when there is no valid answer."""
-    text = completion_text(response)
-    lowered = text.lower()
-    if _CHESS_MARKER not in lowered:
-        return None
-    for line in _marker_lines_from_bottom(text, lowered):
-        if line.count("/") >= 7:
-            fens = fens_in_tokens(answer_tokens(line))
-            if len(fens) == 1:
-                return fens[0]
+    """The predicted FEN (its six tokens joined by single spaces), or None when there is no valid answer."""
+    for line in _marker_lines_from_bottom(completion_text(response)):
+        if line.count("/") >= 7:  # a candidate's placement has seven; neither rule below adds or removes one
+            fen = _short_line_fen(line) if len(line) <= _CACHED_LINE_CHARS else _line_fen(line)
+            if fen is not None:
+                return fen
     return None
 
 
-def _shell_candidate(text: str) -> tuple[str, bool]:
-    """The text the shell answer is read from, and whether it came after a marker."""
+def _line_fen(line: str) -> str | None:
+    """The line's one candidate FEN, or None when it holds none or several."""
+    fens = fens_in_tokens(answer_tokens(line))
+    return fens[0] if len(fens) == 1 else None
+
+
+# Answer lines repeat across a GRPO group: short ones are remembered (long ones would fill memory).
+_CACHED_LINE_CHARS = 400
+_short_line_fen = cached()(_line_fen)
+
+
+def shell_marker_end(text: str) -> int | None:
+    """Where the text after the last shell marker starts, or None without a marker."""
     last = None
     for last in _SHELL_MARKER.finditer(text):
         pass
-    if last is None:
-        return text, False
-    rest = text[last.end():].splitlines()
-    return (rest[0] if rest else ""), True
+    return None if last is None else last.end()
+
+
+def _shell_candidate(text: str, require_marker: bool) -> str | None:
+    text = text.strip()
+    end = shell_marker_end(text)
+    if end is None:
+        return None if require_marker else text
+    # "Keep the first line": str.splitlines(), the line rule the protocol names for chess.
+    lines = text[end:].strip().splitlines()
+    return lines[0] if lines else ""
 
 
 def parse_shell_answer(response, num_choices: int = 3, require_marker: bool = False) -> int | None:
-    """The predicted shell (1..num_choices), or None when the answer is missing or ambiguous.
+    """The predicted shell (1..num_choices), or None when the response holds no answer.
 
     With require_marker=True, a response without a "final answer:" marker gives None.
     """
-    text = completion_text(response)
-    candidate, marked = _shell_candidate(text)
-    if require_marker and not marked:
+    if not isinstance(num_choices, int) or not 1 <= num_choices <= 9:
+        raise ValueError(f"num_choices must be 1-9, got {num_choices!r}")
+    candidate = _shell_candidate(completion_text(response), require_marker)
+    if not candidate:
         return None
-    numbers = _NUMBER.findall(_SHELL_NOISE.sub(" ", candidate))
-    if len(numbers) != 1 or not numbers[0].isdigit() or numbers[0].startswith("0"):
-        return None
-    choice = int(numbers[0])
-    return choice if 1 <= choice <= num_choices else None
+    if "\\boxed" in candidate:
+        candidate = candidate.replace("\\boxed", "")
+    match = _SHELL_ANSWERS[num_choices].fullmatch(candidate.translate(_SHELL_REMOVED).strip())
+    return int(match.group(1)) if match else None

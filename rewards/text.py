@@ -1,14 +1,10 @@
-"""Turn whatever a model returned into one bounded string the parsers can read."""
+"""Turn whatever a model returned into one string the parsers can read.
+
+The whole response is kept: the MET-Bench evaluator reads every line of a response (its default allows 4,096
+new tokens), so an answer followed by a long tail still counts. The parsers stay linear in the length.
+"""
 
 from collections.abc import Mapping
-
-# Answers sit at the end of a response, so only the tail is kept: this bounds the cost of every parse.
-MAX_RESPONSE_CHARS = 8000
-
-
-def bounded_tail(text: str, limit: int = MAX_RESPONSE_CHARS) -> str:
-    """The last `limit` characters of `text` (all of it when shorter)."""
-    return text if len(text) <= limit else text[-limit:]
 
 
 def _content_text(content) -> str:
@@ -31,26 +27,24 @@ def _message_text(message) -> str:
 
 
 def completion_text(completion) -> str:
-    """Plain text of a completion, cut to its last MAX_RESPONSE_CHARS characters.
+    """Plain text of a completion, whole.
 
-    Accepts a string, bytes, one message dict, or a conversational list of messages
-    (`[{"role": "assistant", "content": str | [{"type": "text", "text": ...}, ...]}]`);
-    non-assistant messages in the list are skipped. Anything else gives "".
+    Accepts a string, bytes (UTF-8, undecodable bytes replaced), one message dict, or a conversational list of
+    messages (`[{"role": "assistant", "content": str | [{"type": "text", "text": ...}, ...]}]`, the assistant
+    messages joined by newlines); non-assistant messages in the list are skipped. Anything else gives "".
     """
     try:
         if isinstance(completion, str):
-            text = completion
-        elif isinstance(completion, (bytes, bytearray)):
-            text = bytes(completion[-4 * MAX_RESPONSE_CHARS:]).decode("utf-8", errors="replace")
-        elif isinstance(completion, Mapping):
-            text = _message_text(completion)
-        elif isinstance(completion, (list, tuple)):
-            text = "\n".join(
+            return completion
+        if isinstance(completion, (bytes, bytearray)):
+            return bytes(completion).decode("utf-8", errors="replace")
+        if isinstance(completion, Mapping):
+            return _message_text(completion)
+        if isinstance(completion, (list, tuple)):
+            return "\n".join(
                 _message_text(m) for m in completion
                 if not (isinstance(m, Mapping) and m.get("role", "assistant") != "assistant")
             )
-        else:
-            text = ""
     except Exception:  # a malformed structure (e.g. a self-referencing list) reads as no answer
-        text = ""
-    return bounded_tail(text)
+        return ""
+    return ""

@@ -105,3 +105,27 @@ def test_no_plot_without_a_sweep(tmp_path, modalities):
     expected = [f"{d}_accuracy_vs_image_fraction.png" for d in ("chess", "shell")] if "mixed" in modalities else []
     assert [path.name for path in written] == expected
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(path.name for path in written)
+
+
+def test_degenerate_summaries_render_and_plot(tmp_path):
+    """One chess example: no interval for the clustered metrics; no changed square: no changed-square metric."""
+    from rewards.scoring import aggregate, score_example
+
+    start = "rnbqkbnr/pppppppp/8/8/8/8/PPPPPPPP/RNBQKBNR w KQkq - 0 1"
+    config, summary = _run("tiny", modalities=("text", "image"), styles=("chain-of-thought",), lengths=(1, 2))
+    one = aggregate("chess", [score_example("chess", f"FINAL ANSWER: {start}", start, start)])
+    assert one["accuracy"] == 1.0 and one["accuracy_pm"] is None and one["changed_square_accuracy"] is None
+    for key, setting in config["settings"].items():
+        if setting["domain"] == "chess":
+            summary[key] = one
+            summary["baselines"][key] = {"game_start": aggregate("chess", [])}
+        else:
+            summary[key] = aggregate("shell", [])
+    report = render_report(config, summary)
+    strong = _section(report, "Table 6.5 layout")
+    assert _row(strong, "tiny")[:3] == ["100.0 ± 39.7", "-", "100.0 ± 39.7"]  # Wilson of 1/1; no changed square
+    assert _row(_section(report, "Table 6.4 layout"), "tiny") == ["100.0", "100.0"]  # one board: no interval
+    assert _row(_section(report, "Table 6.4 layout"), "Game start") == ["-", "-"]     # no example: no value
+    assert _row(_section(report, "Table 6.6 layout"), "tiny") == ["0.0 ± 0.0", "0.0 ± 0.0"]  # Wilson (0, 0)
+    written = write_plots(tmp_path, config, summary)
+    assert written and all(path.stat().st_size > 1000 for path in written)

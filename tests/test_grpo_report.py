@@ -69,3 +69,13 @@ def test_eval_lines_carry_where_they_were_measured_and_every_chess_metric():
     assert json.loads(json.dumps(line)) == line
     text = eval_line(0, "shell", "text", None, aggregate("shell", [score_example("shell", "FINAL ANSWER: 2", 2)]))
     assert "image_fraction" not in text and text["accuracy"] == 1.0
+
+
+def test_lines_without_an_interval_or_a_value(tmp_path):
+    one = {**_line(0, "text", 1.0), "accuracy_ci_lower": None, "accuracy_ci_upper": None, "count": 1}
+    empty = {**_line(0, "image", 0.0), "accuracy": None, "accuracy_ci_lower": None, "accuracy_ci_upper": None}
+    assert "| BASE (step 0) | 100.0 | n/a |" in cross_modal_table([one, empty], "shell")
+    path = tmp_path / "cross_modal_eval.jsonl"
+    path.write_text(json.dumps(one) + "\n" + json.dumps({**one, "step": 2}) + "\n" + json.dumps(empty) + "\n")
+    write_cross_modal_report(str(tmp_path), "shell")
+    assert (tmp_path / "cross_modal_eval.png").stat().st_size > 1000

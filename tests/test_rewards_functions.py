@@ -40,6 +40,31 @@ def test_shell_binary():
     assert REWARDS["shell_binary"](completions, final_state=[2, "2", 2, 1, 2]) == [1.0, 0.0, 0.0, 1.0, 1.0]
 
 
+HEDGES = ["I considered shell 2 but cannot determine the answer.", "FINAL ANSWER: The ball is under shell 2.",
+          "2 (the ball moved twice)", "(2)", "**FINAL ANSWER**: 2", "FINAL ANSWER 2", "final answer is 2", "position 2",
+          "FINAL ANSWER: 1 or 2", "FINAL ANSWER: 2 \u2705", "FINAL ANSWER: #2", "The answer: shell 2"]
+
+
+def test_sentences_that_mention_a_number_earn_no_shell_reward():
+    n = len(HEDGES)
+    assert REWARDS["shell_binary"](HEDGES, final_state=[2] * n) == [0.0] * n
+    assert REWARDS["format"](HEDGES, final_state=[2] * n) == [0.0] * n
+    assert REWARDS["shell_binary"](["FINAL ANSWER:\n2", "FINAL ANSWER: **shell #2**."], final_state=[2, 2]) == [1.0, 1.0]
+    assert REWARDS["format"](["FINAL ANSWER:\n2", "FINAL ANSWER: **shell #2**."], final_state=[2, 2]) == [1.0, 1.0]
+
+
+def test_chess_reward_follows_the_evaluator_on_punctuation_and_long_tails():
+    completions = [f"FINAL ANSWER:{AFTER_E4}", f"FINAL ANSWER: {AFTER_E4}!", f"FINAL ANSWER: ${AFTER_E4}$",
+                   "FINAL ANSWER: " + ",".join(AFTER_E4.split()), f"FINAL ANSWER: {AFTER_E4}\n" + "tail " * 5000]
+    assert REWARDS["chess_per_square"](completions, final_state=[AFTER_E4] * 5) == [1.0, 0.0, 0.0, 1.0, 1.0]
+    assert REWARDS["format"](completions, final_state=[AFTER_E4] * 5) == [1.0, 0.0, 0.0, 1.0, 1.0]
+
+
+def test_targets_are_read_like_the_evaluator():
+    assert REWARDS["chess_per_square"]([f"FINAL ANSWER: {AFTER_E4}"], final_state=[f"`{AFTER_E4}`\n"]) == [1.0]
+    assert REWARDS["shell_binary"](["FINAL ANSWER: 2"] * 3, final_state=["**2**", " 2\n", "02"]) == [1.0, 1.0, 0.0]
+
+
 def test_format_reward_reads_the_domain_from_final_state():
     fmt = REWARDS["format"]
     assert fmt([f"FINAL ANSWER: {START}", "FINAL ANSWER: 2", "2", "FINAL ANSWER: 9"],

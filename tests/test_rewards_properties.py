@@ -1,12 +1,13 @@
 """Property tests: the rewards never raise, stay in [0, 1], and read answers the same way wherever they sit."""
 
 import random
+import re
 
 import chess
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from rewards import REWARDS
-from rewards.parsing import answer_tokens, parse_chess_answer, parse_shell_answer
+from rewards.parsing import parse_chess_answer, parse_shell_answer
 from rewards.scoring import score_example
 
 MANY = settings(max_examples=10_000, deadline=None, database=None, suppress_health_check=list(HealthCheck))
@@ -99,7 +100,7 @@ def test_lines_below_without_a_final_answer_change_nothing(reasoning, target, af
 
 @SOME
 @given(st.text(max_size=200), st.integers(1, 3), st.sampled_from(["{}", "**{}**", "[{}]", "\\boxed{{{}}}", "shell {}",
-                                                                 "choice {}", "#{}", "{}."]))
+                                                                 "choice {}", "Shell #{}", "candidate {}", "{}.", "{}!"]))
 def test_correct_shell_answer_after_any_reasoning_scores_1(reasoning, target, form):
     completion = f"{reasoning}\nFINAL ANSWER: {form.format(target)}"
     assert REWARDS["shell_binary"]([completion], final_state=[target]) == [1.0]
@@ -107,20 +108,40 @@ def test_correct_shell_answer_after_any_reasoning_scores_1(reasoning, target, fo
     assert parse_shell_answer(completion + f" or {target % 3 + 1}") is None
 
 
+# Straightforward readings written from the protocol's text, sharing no code with rewards.parsing.
 def naive_chess_answer(text):
     for line in reversed(text.splitlines()):
-        if "final answer" in line.lower():
-            tokens = answer_tokens(line)
-            fens = []
-            for i in range(len(tokens) - 5):
-                try:
-                    chess.Board(" ".join(tokens[i:i + 6]))
-                    fens.append(" ".join(tokens[i:i + 6]))
-                except ValueError:
-                    pass
-            if len(fens) == 1:
-                return fens[0]
+        if "final answer" not in line.lower():
+            continue
+        line = line.replace("\\boxed{", " ").replace("\\boxed", " ")
+        for char in "`*[](){}'\",;:.":
+            line = line.replace(char, " ")
+        tokens = line.split()
+        fens = []
+        for i in range(len(tokens) - 5):
+            try:
+                chess.Board(" ".join(tokens[i:i + 6]))
+            except ValueError:
+                continue
+            fens.append(" ".join(tokens[i:i + 6]))
+        if len(fens) == 1:
+            return fens[0]
     return None
+
+
+def naive_shell_answer(text):
+    text = text.strip()
+    if not text:
+        return None
+    matches = list(re.finditer(r"final\s+answer\s*:\s*", text, re.IGNORECASE))
+    if matches:
+        rest = text[matches[-1].end():].strip().splitlines()
+        text = rest[0] if rest else ""
+    text = text.replace("\\boxed", "")
+    for char in "`*{}[]":
+        text = text.replace(char, "")
+    match = re.fullmatch(r"(?:(?:choice|candidate|shell)\s*#?\s*)?([1-3])[.!]?", text.strip(), re.IGNORECASE)
+    return int(match.group(1)) if match else None
 
 
 @SOME
@@ -128,3 +149,29 @@ def naive_chess_answer(text):
 def test_chess_parser_agrees_with_a_board_per_window_reading(pieces, sep):
     text = sep.join(pieces)
     assert parse_chess_answer(text) == naive_chess_answer(text)
+
+
+shell_piece = st.one_of(
+    short_text,
+    st.sampled_from(["FINAL ANSWER:", "final answer :", "Final\nAnswer:\n", "**FINAL ANSWER**:", "FINAL ANSWER",
+                     "shell", "Shell #", "choice", "candidate", "#", "2", "3.", "1!", "[2]", "**3**", "\\boxed{1}",
+                     "(2)", "'2'", " ", "\t", "\n", "\r", "\u2028", "\u00a0", "\u017fhell", "\u0131", "`", "{", "}"]),
+)
+
+
+@settings(max_examples=2_000, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+@given(st.lists(shell_piece, max_size=8))
+def test_shell_parser_agrees_with_the_protocols_regexes(pieces):
+    text = "".join(pieces)
+    assert parse_shell_answer(text) == naive_shell_answer(text)
+
+
+@SOME
+@given(completion, st.one_of(st.sampled_from(FENS), st.integers(1, 3)))
+def test_format_reward_is_one_exactly_where_the_parser_reads_a_marked_answer(c, target):
+    value = REWARDS["format"]([c], final_state=[target])[0]
+    if isinstance(target, str):
+        assert value == float(parse_chess_answer(c) is not None)
+    else:
+        assert value == float(parse_shell_answer(c, require_marker=True) is not None)
+        assert value == 0.0 or parse_shell_answer(c) is not None
