@@ -24,6 +24,23 @@ class ScriptArguments:
     image_fraction: float | None = field(
         default=None, metadata={"help": "With modality mixed: probability that an action is shown as an image."}
     )
+    mix_per: str = field(
+        default="action",
+        metadata={"help": "With modality mixed: 'action' (each action an image with probability image_fraction, "
+                          "as the benchmark's mixed setting) or 'trajectory' (each trajectory all images with "
+                          "probability image_fraction, else all text; every generation batch holds one of the two)."},
+    )
+    alignment_coef: float = field(
+        default=0.0,
+        metadata={"help": "Weight of the cross-modal alignment term: per completion of a text prompt, the KL from the "
+                          "policy on that text prompt to the policy on the image prompt of the same trajectory, over "
+                          "the completion tokens (the text side is not trained by it). 0: plain GRPO. modality text."},
+    )
+    alignment_estimator: str = field(
+        default="full",
+        metadata={"help": "full (exact KL over the vocabulary per token) or sampled (k3 estimate on the sampled "
+                          "tokens, no vocabulary-sized logits: for large vocabularies)."},
+    )
     num_actions: int = field(default=10, metadata={"help": "Actions per training trajectory."})
     num_train_trajectories: int = field(default=10000, metadata={"help": "Training trajectories (prompts)."})
     dataset_path: str | None = field(
@@ -90,6 +107,19 @@ def validate_script_args(script_args: ScriptArguments, training_args, model_args
             raise ConfigError(name, f"{value} is not in [0, 1]")
     if script_args.modality == "mixed" and script_args.image_fraction is None:
         raise ConfigError("image_fraction", "modality mixed needs an image_fraction")
+    from data_gen.mixing import MIX_UNITS
+
+    if script_args.mix_per not in MIX_UNITS:
+        raise ConfigError("mix_per", f"{script_args.mix_per!r} is not one of {', '.join(MIX_UNITS)}")
+    if script_args.mix_per != "action" and script_args.modality != "mixed":
+        raise ConfigError("mix_per", "applies to modality mixed")
+    if script_args.alignment_coef < 0:
+        raise ConfigError("alignment_coef", f"must be >= 0, got {script_args.alignment_coef}")
+    if script_args.alignment_coef and script_args.modality != "text":
+        raise ConfigError("alignment_coef", "the alignment term pairs text training prompts with their image "
+                                            "prompts: it needs modality text")
+    if script_args.alignment_estimator not in ("full", "sampled"):
+        raise ConfigError("alignment_estimator", f"{script_args.alignment_estimator!r} is not full or sampled")
     for name in ("num_actions", "num_train_trajectories", "eval_num_examples", "eval_max_new_tokens",
                  "eval_batch_size"):
         if getattr(script_args, name) < 1:

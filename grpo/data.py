@@ -100,11 +100,20 @@ class PromptSource:
         return build_prompt(row, self.domain, style=self.style, modality=modality, image_fraction=image_fraction)
 
 
+def _per_trajectory(script_args) -> bool:
+    return script_args.modality == "mixed" and getattr(script_args, "mix_per", "action") == "trajectory"
+
+
 def build_train_dataset(script_args) -> tuple[datasets.Dataset, PromptSource]:
-    """Training prompts: columns prompt, images (image/mixed only), final_state, initial_state, example_id."""
-    with_images = needs_images(script_args.modality)
+    """Training prompts: columns prompt, images (image/mixed only), final_state, initial_state, example_id; with
+    alignment_coef > 0 also alignment_prompt and alignment_images, the image prompt of the same trajectory."""
+    from data_gen.mixing import row_modality
+
+    aligned = getattr(script_args, "alignment_coef", 0.0) > 0
+    mix_per = getattr(script_args, "mix_per", "action")
+    with_images = needs_images(script_args.modality) or aligned
     keep = None
-    if script_args.modality == "mixed":
+    if script_args.modality == "mixed" and not _per_trajectory(script_args):
         from data_gen.prompts import image_mask
 
         # A mixed prompt that drew no image at all cannot share a generation batch with image prompts
@@ -115,7 +124,8 @@ def build_train_dataset(script_args) -> tuple[datasets.Dataset, PromptSource]:
     source = PromptSource(script_args, "train", script_args.num_train_trajectories, with_images,
                           "num_train_trajectories", keep=keep)
     if with_images:
-        _check_images(source.image_view, script_args, "modality", script_args.modality)
+        _check_images(source.image_view, script_args, "alignment_coef" if aligned and script_args.modality == "text"
+                      else "modality", "image" if aligned else script_args.modality)
     table = datasets.Dataset.from_dict({
         "row": list(range(len(source))),
         "example_id": [row["example_id"] for row in source.rows],
@@ -124,18 +134,36 @@ def build_train_dataset(script_args) -> tuple[datasets.Dataset, PromptSource]:
     })
 
     def to_prompts(batch: dict) -> dict:
-        built = [source.prompt_for(i, script_args.modality, script_args.image_fraction) for i in batch["row"]]
+        built = [source.prompt_for(i, *row_modality(example_id, script_args.modality, script_args.image_fraction,
+                                                    mix_per))
+                 for i, example_id in zip(batch["row"], batch["example_id"])]
         out = {
             "prompt": [item["prompt"] for item in built],
             "example_id": batch["example_id"],
             "final_state": batch["final_state"],
             "initial_state": batch["initial_state"],
         }
-        if with_images:
+        if needs_images(script_args.modality):
             out["images"] = [item["images"] for item in built]
+        if aligned:
+            paired = [source.prompt_for(i, "image") for i in batch["row"]]
+            out["alignment_prompt"] = [item["prompt"] for item in paired]
+            out["alignment_images"] = [item["images"] for item in paired]
         return out
 
     return table.with_transform(to_prompts), source
+
+
+def batch_groups(script_args, source: PromptSource) -> list[str] | None:
+    """Per training row, the modality its prompt is shown in, when generation batches must not mix the two
+    (per-trajectory mixing); None otherwise."""
+    if not _per_trajectory(script_args):
+        return None
+    from data_gen.mixing import row_modality
+
+    groups = [row_modality(row["example_id"], "mixed", script_args.image_fraction, "trajectory")[0]
+              for row in source.rows]
+    return groups
 
 
 def build_eval_source(script_args) -> PromptSource:

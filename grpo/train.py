@@ -128,25 +128,27 @@ def build_reward_funcs(script_args, training_args):
 
 def build_trainer(script_args, training_args, model_args, callbacks_enabled: bool = True):
     """Everything up to `trainer.train()`: returns (trainer, train_dataset)."""
-    from trl import GRPOTrainer
-
     from grpo.callbacks import CrossModalEvalCallback
-    from grpo.data import build_eval_source, build_train_dataset
+    from grpo.data import batch_groups, build_eval_source, build_train_dataset
+    from grpo.trainer import CrossModalGRPOTrainer
 
-    train_dataset, _ = build_train_dataset(script_args)
+    train_dataset, source = build_train_dataset(script_args)
     model, processor = load_policy(model_args, training_args)
     peft_config = None
     if model_args.use_peft:
         from models.lora import lora_config_from_args
 
         peft_config = lora_config_from_args(model_args)
-    trainer = GRPOTrainer(
+    trainer = CrossModalGRPOTrainer(
         model=model,
         reward_funcs=build_reward_funcs(script_args, training_args),
         args=training_args,
         train_dataset=train_dataset,
         processing_class=processor,
         peft_config=peft_config,
+        alignment_coef=script_args.alignment_coef,
+        alignment_estimator=script_args.alignment_estimator,
+        batch_groups=batch_groups(script_args, source),
     )
     if callbacks_enabled and script_args.cross_modal_eval:
         settings = [(m, script_args.eval_image_fraction if m == "mixed" else None)
