@@ -1,4 +1,9 @@
-"""Generation backends behind one call: generate(prompts, max_new_tokens=..., on_batch=..., progress=...)."""
+"""Generation backends behind one call: generate(prompts, max_new_tokens=..., on_batch=..., progress=...).
+
+A backend returns one text (or the exception of a failed request) per prompt, and calls
+`on_batch(indices, texts, truncated)` as results come in; `truncated` says per text whether the token limit cut
+it (None where the backend cannot tell).
+"""
 
 from __future__ import annotations
 
@@ -15,6 +20,13 @@ class HFBackend:
         self.chunk_size = batch_size * 4  # examples whose prompts (and images) are held in memory at once
 
     def generate(self, prompts, *, max_new_tokens, on_batch=None, progress=True):
+        """Texts in input order; `on_batch(indices, texts, truncated)` gets, per text, whether the token limit
+        cut it (generation reached max_new_tokens without an end-of-sequence token)."""
+        truncated = [None] * len(prompts)
+
+        def forward(indices, texts):
+            on_batch(indices, texts, [truncated[i] for i in indices])
+
         return generate_responses(
             self.model,
             self.processor,
@@ -22,7 +34,8 @@ class HFBackend:
             max_new_tokens=max_new_tokens,
             batch_size=self.batch_size,
             progress=progress,
-            on_batch=on_batch,
+            on_batch=None if on_batch is None else forward,
+            truncated=truncated,
         )
 
 

@@ -9,7 +9,7 @@ import sys
 from common.cli import ArgumentParser, UsageError, report_error
 from common.constants import DOMAINS, MODALITIES
 from data_gen.prompts import STYLES
-from evaluation.settings import expand_settings
+from evaluation.settings import DEFAULT_MAX_NEW_TOKENS, DEFAULT_STYLES, expand_settings
 
 DEFAULT_OPENAI_URL = "https://api.openai.com/v1"
 
@@ -38,7 +38,8 @@ def build_parser() -> ArgumentParser:
     run.add_argument("--modalities", nargs="+", choices=MODALITIES, default=["text", "image"])
     run.add_argument("--image-fraction", nargs="+", type=float, default=[], dest="image_fractions",
                      help="image fractions of the mixed modality (default 0.5)")
-    run.add_argument("--prompt", nargs="+", choices=STYLES, default=["chain-of-thought"], dest="styles")
+    run.add_argument("--prompt", nargs="+", choices=STYLES, default=list(DEFAULT_STYLES), dest="styles",
+                     help=f"prompt styles (default {' '.join(DEFAULT_STYLES)}, the MET-Bench evaluator's)")
     run.add_argument("--num-actions", nargs="+", type=int, default=[10], dest="lengths")
     run.add_argument("--limit", type=int, default=500, help="examples per setting (official selection rule)")
     run.add_argument("--resume", action="store_true", help="reuse finished responses, retry failed ones")
@@ -46,7 +47,8 @@ def build_parser() -> ArgumentParser:
     run.add_argument("--base-url", help=f"OpenAI-compatible server (default {DEFAULT_OPENAI_URL})")
     run.add_argument("--api-key-env", default="OPENAI_API_KEY", help="environment variable holding the API key")
     run.add_argument("--batch-size", type=int, default=16)
-    run.add_argument("--max-new-tokens", type=int, help="default: per domain and prompt style")
+    run.add_argument("--max-new-tokens", type=int, default=DEFAULT_MAX_NEW_TOKENS,
+                     help=f"new tokens per response (default {DEFAULT_MAX_NEW_TOKENS}, the MET-Bench evaluator's)")
     run.add_argument("--concurrency", type=int, default=8, help="parallel requests (openai backend)")
     run.add_argument("--request-seed", type=_seed, default=0,
                      help="seed sent with each request (openai backend; 'none' for a server that refuses the field)")
@@ -77,13 +79,13 @@ def build_config(args: argparse.Namespace) -> dict:
     for name in ("batch_size", "concurrency"):
         if getattr(args, name) < 1:
             raise UsageError(f"--{name.replace('_', '-')} must be at least 1")
-    if args.max_new_tokens is not None and args.max_new_tokens < 1:
+    if args.max_new_tokens < 1:
         raise UsageError("--max-new-tokens must be at least 1")
     lengths = list(dict.fromkeys(args.lengths))
     styles = list(dict.fromkeys(args.styles))
     settings = expand_settings(
         list(dict.fromkeys(args.domains)), list(dict.fromkeys(args.modalities)),
-        list(dict.fromkeys(args.image_fractions)), styles, lengths,
+        list(dict.fromkeys(args.image_fractions)), styles, lengths, max_new_tokens=args.max_new_tokens,
     )
     if not settings:
         raise UsageError("no setting left: fen-trace is chess-only")
@@ -118,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         if args.command == "run":
             summary = runner.run(build_config(args), resume=args.resume)
-            failed = sum(entry.get("failed_count", 0) for key, entry in summary.items() if key != "baselines")
+            failed = sum(entry.get("errors", 0) for key, entry in summary.items() if key != "baselines")
             print(f"wrote {args.output}/summary.json and report.md")
             if failed:
                 print(f"error: {failed} examples failed; run again with --resume to retry them", file=sys.stderr)

@@ -138,6 +138,10 @@ class OpenAIBackend:
         return f"HTTP {code} from {self.url}: {hint} ({detail[:120]})"
 
     def complete(self, prompt: dict, max_new_tokens: int) -> str:
+        return self.complete_with_reason(prompt, max_new_tokens)[0]
+
+    def complete_with_reason(self, prompt: dict, max_new_tokens: int) -> tuple[str, str | None]:
+        """The completion and its finish_reason ("length" when max_tokens cut it)."""
         body = {
             "model": self.model,
             "messages": to_openai_messages(prompt),
@@ -149,8 +153,8 @@ class OpenAIBackend:
         for attempt in range(self.max_retries + 1):
             wait = self.backoff_s * (2**attempt) * (1 + random.random() * 0.25)
             try:
-                reply = self._post(body)
-                return reply["choices"][0]["message"].get("content") or ""
+                choice = self._post(body)["choices"][0]
+                return choice["message"].get("content") or "", choice.get("finish_reason")
             except urllib.error.HTTPError as error:
                 detail = server_message(error.read()[:4000])
                 if error.code in AUTH_STATUS:
@@ -175,10 +179,11 @@ class OpenAIBackend:
         prompts: list[dict],
         *,
         max_new_tokens: int,
-        on_batch: Callable[[list[int], list], None] | None = None,
+        on_batch: Callable[[list[int], list, list], None] | None = None,
         progress: bool = True,
     ) -> list:
         """Completions in input order; a prompt whose request failed gets its RequestFailed instead of a str.
+        `on_batch(indices, texts, truncated)`: truncated is True where the server's finish_reason is "length".
 
         On the first RequestRejected, the queued requests are not sent and it is raised once those in flight end;
         the answers that came back meanwhile are passed to `on_batch` first, so a resumed run does not ask again."""
@@ -187,11 +192,11 @@ class OpenAIBackend:
         results: list = [None] * len(prompts)
         refused: list[RequestRejected] = []  # set by the first refusal; queued requests then are not sent
 
-        def request(prompt: dict) -> str:
+        def request(prompt: dict) -> tuple[str, str | None]:
             if refused:
                 raise refused[0]
             try:
-                return self.complete(prompt, max_new_tokens)
+                return self.complete_with_reason(prompt, max_new_tokens)
             except RequestRejected as error:
                 refused.append(error)
                 raise
@@ -204,8 +209,10 @@ class OpenAIBackend:
                 if future.cancelled():
                     continue
                 i = futures[future]
+                truncated = None
                 try:
-                    results[i] = future.result()
+                    results[i], reason = future.result()
+                    truncated = reason == "length"
                 except RequestRejected:
                     for pending in futures:
                         pending.cancel()
@@ -213,7 +220,7 @@ class OpenAIBackend:
                 except RequestFailed as error:
                     results[i] = error
                 if on_batch is not None:
-                    on_batch([i], [results[i]])
+                    on_batch([i], [results[i]], [truncated])
                 bar.update(1)
         if refused:
             raise refused[0]

@@ -153,10 +153,15 @@ def _all_settings_table(ctx: ReportContext) -> list[str]:
         if not entry:
             continue
         extra = percent(entry, "perception_accuracy") if "perception_accuracy" in entry else "-"
-        rows.append([f"`{key}`", setting["style"], str(setting["num_actions"]), percent(entry), extra,
-                     str(entry.get("invalid_count", "-")), str(entry.get("failed_count", 0)), str(entry.get("count", "-"))])
-    header = ["SETTING", "PROMPT", "ACTIONS", "ACCURACY", "PERCEPTION", "INVALID", "FAILED", "COUNT"]
-    return ["## All settings", ""] + _table(header, rows)
+        errors = entry.get("errors", entry.get("failed_count", 0))  # failed_count: summaries of older runs
+        rows.append([f"`{key}`", setting["style"], str(setting["num_actions"]),
+                     str(setting.get("max_new_tokens") or ctx.config.get("max_new_tokens") or "-"), percent(entry),
+                     extra, str(entry.get("invalid_count", "-")), str(entry.get("truncated", "-")), str(errors),
+                     str(entry.get("count", "-"))])
+    header = ["SETTING", "PROMPT", "ACTIONS", "MAX NEW TOKENS", "ACCURACY", "PERCEPTION", "INVALID", "TRUNCATED",
+              "ERRORS", "COUNT"]
+    return ["## All settings", "", "TRUNCATED: responses cut by the token limit; ERRORS: failed requests "
+            "(`--resume` retries them).", ""] + _table(header, rows)
 
 
 def render_report(config: dict, summary: dict) -> str:
@@ -166,7 +171,8 @@ def render_report(config: dict, summary: dict) -> str:
         f"# MET-Bench: {ctx.label}",
         "",
         f"Model `{config['model']}` ({config['backend']} backend); data: {data}, split `{config['split']}`, "
-        f"limit {config['limit']}. Values are percentages ± the half-width of the 95% interval.",
+        f"limit {config['limit']}. Values are percentages ± the half-width of the 95% interval (a value alone: too "
+        "few examples for an interval; `-`: no value, e.g. no changed square in any example).",
         "",
     ]
     if ctx.published_name:

@@ -13,7 +13,7 @@ from common.files import write_json
 from evaluation.openai_backend import AuthRejected, RequestRejected
 from evaluation.perception import fallback_action_text, image_digest, parse_perceived_action, perception_summary
 from evaluation.responses import ResponseFileError, ResponseStore
-from evaluation.settings import FEW_SHOT_COUNT, PERCEPTION_MAX_NEW_TOKENS, Setting, default_max_new_tokens, file_stem
+from evaluation.settings import DEFAULT_MAX_NEW_TOKENS, FEW_SHOT_COUNT, PERCEPTION_MAX_NEW_TOKENS, Setting, file_stem
 
 # Flags that define what a run measures; resuming with other values would mix two runs in one folder.
 IDENTITY_KEYS = ("model", "data", "split", "settings", "limit", "max_new_tokens", "few_shot_seed")
@@ -182,9 +182,7 @@ class SettingRun:
         self.key, self.setting, self.rows, self.store = key, setting, rows, store
         self.backend, self.data, self.config, self.few_shot = backend, data, config, few_shot
         self.perceived: dict[str, object] = {}  # image digest -> perception response (or the error)
-        self.max_new_tokens = config["max_new_tokens"] or default_max_new_tokens(
-            setting.domain, setting.style, setting.num_actions
-        )
+        self.max_new_tokens = setting.max_new_tokens or config.get("max_new_tokens") or DEFAULT_MAX_NEW_TOKENS
 
     def run(self) -> int:
         finished = self.store.finished()
@@ -241,11 +239,11 @@ class SettingRun:
         summaries = [prompt_summary(prompt) for prompt in prompts]
         image_counts = [len(prompt.get("images") or []) for prompt in prompts]
 
-        def save(batch: list[int], texts: list) -> None:
+        def save(batch: list[int], texts: list, truncated: list | None = None) -> None:
             from rewards.scoring import score_example
 
             records = []
-            for j, text in zip(batch, texts):
+            for j, text, cut in zip(batch, texts, truncated or [None] * len(batch)):
                 i = indices[j]
                 record = self._base_record(i, rows[i])
                 record.update(prompt=summaries[j], num_images=image_counts[j], **extras[i])
@@ -253,7 +251,9 @@ class SettingRun:
                     record.update(finished=False, error=one_line(text))
                 else:
                     scores = score_example(setting.domain, text, rows[i]["final_state"], rows[i]["initial_state"])
-                    record.update(response=text, scores=scores, finished=True)
+                    # truncated: the token limit cut the response (None: the backend cannot tell)
+                    record.update(response=text, scores=scores, finished=True,
+                                  truncated=None if cut is None else bool(cut))
                 records.append(record)
             self.store.append(records)
 
@@ -278,7 +278,7 @@ class SettingRun:
         if wanted:
             digests = list(wanted)
             prompts = [build_perception_prompt(domain, wanted[d]) for d in digests]
-            limit = min(PERCEPTION_MAX_NEW_TOKENS, self.config["max_new_tokens"] or PERCEPTION_MAX_NEW_TOKENS)
+            limit = min(PERCEPTION_MAX_NEW_TOKENS, self.max_new_tokens)
             answers = self.backend.generate(
                 prompts, max_new_tokens=limit, progress=self.config.get("progress", True)
             )
@@ -327,7 +327,8 @@ def summarize(settings: dict[str, Setting], stores: dict[str, ResponseStore]) ->
         records = [record for _, record in sorted(stores[key].records.items())]
         done = [record for record in records if record.get("finished")]
         entry = aggregate(setting.domain, [record["scores"] for record in done])
-        entry["failed_count"] = len(records) - len(done)
+        entry["truncated"] = sum(bool(record.get("truncated")) for record in done)  # cut by the token limit
+        entry["errors"] = len(records) - len(done)  # failed requests (retried by --resume)
         if setting.cascaded:
             entry.update(perception_summary(done))
         summary[key] = entry

@@ -1,4 +1,4 @@
-"""The benchmark settings a run covers, their summary keys and default generation lengths."""
+"""The benchmark settings a run covers, their summary keys, and the evaluator's run defaults."""
 
 from __future__ import annotations
 
@@ -10,6 +10,11 @@ from common.constants import DOMAINS, MODALITIES
 DEFAULT_MIXED_FRACTION = 0.5
 FEW_SHOT_COUNT = 5
 PERCEPTION_MAX_NEW_TOKENS = 24
+# The MET-Bench evaluator's defaults, and so `python -m evaluation run`'s: zero-shot prompts, 4,096 new tokens.
+# Training and its checks (SFT warm-up, its early stop, the GRPO callback, the demo) pass their own style
+# (chain-of-thought) and lengths explicitly.
+DEFAULT_STYLES = ("zero-shot",)
+DEFAULT_MAX_NEW_TOKENS = 4096
 
 
 @dataclass(frozen=True)
@@ -19,6 +24,7 @@ class Setting:
     style: str
     num_actions: int
     image_fraction: float | None = None  # only for "mixed"
+    max_new_tokens: int | None = None  # the generation budget it runs with (recorded in config.json)
 
     @property
     def uses_images(self) -> bool:
@@ -52,7 +58,8 @@ def file_stem(key: str) -> str:
     return key.replace(":", "_").replace("@", "_L")
 
 
-def expand_settings(domains, modalities, image_fractions, styles, lengths) -> dict[str, Setting]:
+def expand_settings(domains, modalities, image_fractions, styles, lengths,
+                    max_new_tokens: int | None = None) -> dict[str, Setting]:
     """All combinations, keyed by summary key. Cascaded tracking of text actions is the chain-of-thought
     text setting, so it is kept only when cascaded is the sole style."""
     fractions = list(image_fractions) or [DEFAULT_MIXED_FRACTION]
@@ -65,15 +72,8 @@ def expand_settings(domains, modalities, image_fractions, styles, lengths) -> di
         if style == "fen-trace" and domain != "chess":  # the board trace exists only for chess
             continue
         for fraction in fractions if modality == "mixed" else [None]:
-            setting = Setting(domain, modality, style, int(length), fraction)
+            setting = Setting(domain, modality, style, int(length), fraction, max_new_tokens)
             key = setting_key(setting, several_lengths=several_lengths, several_styles=several_styles)
             settings[key] = setting
     return settings
 
-
-def default_max_new_tokens(domain: str, style: str, num_actions: int) -> int:
-    """Enough room for a full trace: a chess FEN is ~45 tokens, and a step-by-step move ~80-110."""
-    reasoning = style in ("chain-of-thought", "fen-trace", "cascaded")
-    if domain == "chess":
-        return max(1536, 256 + 128 * num_actions) if reasoning else 128
-    return max(512, 128 + 40 * num_actions) if reasoning else 32

@@ -32,6 +32,18 @@ def _greedy_config(model, max_new_tokens: int, tokenizer):
     return config
 
 
+def hit_token_limit(new_tokens: torch.Tensor, generation_config, max_new_tokens: int) -> list[bool]:
+    """Per row of generated tokens: True when it reached max_new_tokens and holds no end-of-sequence token."""
+    stop = generation_config.eos_token_id
+    stop = [] if stop is None else [stop] if isinstance(stop, int) else list(stop)
+    if new_tokens.shape[1] < max_new_tokens:  # every row stopped before the limit
+        return [False] * new_tokens.shape[0]
+    if not stop:
+        return [True] * new_tokens.shape[0]
+    stopped = torch.isin(new_tokens, torch.tensor(stop, device=new_tokens.device)).any(dim=1)
+    return [not bool(flag) for flag in stopped]
+
+
 def _batches(texts: list[str], prompts: list[dict], tokenizer, batch_size: int) -> list[list[int]]:
     """Indices grouped by whether they carry images, sorted by length, cut into batches."""
     lengths = [len(ids) for ids in tokenizer(texts, add_special_tokens=False)["input_ids"]]
@@ -52,11 +64,14 @@ def generate_responses(
     batch_size: int = 16,
     progress: bool = True,
     on_batch: Callable[[list[int], list[str]], None] | None = None,
+    truncated: list | None = None,
 ) -> list[str]:
     """Greedy completions for `prompts` ({"prompt": messages, "images": [...]}) in input order.
 
     Batches hold prompts of similar length (left padded, KV cache). `on_batch(indices, texts)` is called as
-    each batch finishes, so callers can save results before the next batch starts.
+    each batch finishes, so callers can save results before the next batch starts. A `truncated` list (one entry
+    per prompt) is filled, batch by batch before on_batch, with True where the completion hit max_new_tokens
+    without an end-of-sequence token: the response was cut by the token limit.
     """
     if batch_size < 1:
         raise ValueError("batch_size must be at least 1")
@@ -86,6 +101,9 @@ def generate_responses(
                 output = model.generate(**inputs, generation_config=generation_config)
                 new_tokens = output[:, inputs["input_ids"].shape[1] :]
                 decoded = tokenizer.batch_decode(new_tokens, skip_special_tokens=True)
+                if truncated is not None:
+                    for i, cut in zip(indices, hit_token_limit(new_tokens, generation_config, max_new_tokens)):
+                        truncated[i] = cut
                 for i, text in zip(indices, decoded):
                     results[i] = text
                 if on_batch is not None:

@@ -69,7 +69,7 @@ def evaluate(config: dict, paths: Paths, model_dir: Path, stage: str) -> dict:
             "--limit", str(ev["limit"]), "--batch-size", str(ev["batch_size"]),
             "--max-new-tokens", str(ev["max_new_tokens"]), "--dtype", "float32"]
     summary = runner.run(build_config(build_parser().parse_args(argv)))
-    failed = sum(entry.get("failed_count", 0) for key, entry in summary.items() if key != "baselines")
+    failed = sum(entry.get("errors", 0) for key, entry in summary.items() if key != "baselines")
     if failed:
         raise StageError(f"evaluation of {stage}: {failed} examples failed (see {out}/responses)")
     return summary

@@ -32,6 +32,7 @@ class FakeChatServer:
         self.answer_delay_s = 0.0  # how long each answer takes
         self.hold_until = 0  # the first requests wait until this many have arrived (10 s at most)
         self.answered = []  # the bodies of the requests answered with a 200
+        self.finish_reason = "stop"  # "length" says max_tokens cut the answer
         self.lock = threading.Lock()
         server = self
 
@@ -59,7 +60,8 @@ class FakeChatServer:
                 time.sleep(server.answer_delay_s)
                 with server.lock:
                     server.answered.append(body)
-                payload = json.dumps({"choices": [{"message": {"role": "assistant", "content": server.answer(body)}}]})
+                payload = json.dumps({"choices": [{"message": {"role": "assistant", "content": server.answer(body)},
+                                                   "finish_reason": server.finish_reason}]})
                 self.send_response(200)
                 self.send_header("Content-Type", "application/json")
                 self.end_headers()
@@ -134,14 +136,14 @@ def test_failed_requests_are_recorded_then_retried_on_resume(tmp_path, shell_dat
         config = _config(out, shell_dataset_dir, server.url, "--modalities", "text", "--limit", "3")
         backend = OpenAIBackend(server.url, "m", api_key_env=None, concurrency=2, max_retries=1, backoff_s=0.01)
         summary = runner.run(config, backend=backend)
-        assert summary["shell-text"]["failed_count"] == 3 and summary["shell-text"]["count"] == 0
+        assert summary["shell-text"]["errors"] == 3 and summary["shell-text"]["count"] == 0
         assert len(server.requests) == 6  # each request tried twice
         assert server.requests[0][1] is None  # no key configured, no Authorization header
         with pytest.raises(RequestFailed, match="HTTP 500"):
             backend.complete({"prompt": [{"role": "user", "content": "hi"}]}, 4)
         server.always_fail = False
         summary = runner.run(config, resume=True, backend=backend)
-    assert summary["shell-text"]["failed_count"] == 0 and summary["shell-text"]["count"] == 3
+    assert summary["shell-text"]["errors"] == 0 and summary["shell-text"]["count"] == 3
     records = read_records(out / "responses" / "shell-text.jsonl")[0]
     assert len(records) == 6 and all(r["finished"] for r in records[3:])
 
@@ -162,7 +164,7 @@ def test_refused_key_stops_the_run_with_one_error_and_resume_goes_on(tmp_path, s
         assert len(server.requests) == 3
         assert not (out / "summary.json").exists()
         summary = runner.run(config, resume=True, backend=backend)
-    assert summary["shell-text"]["count"] == 8 and summary["shell-text"].get("failed_count", 0) == 0
+    assert summary["shell-text"]["count"] == 8 and summary["shell-text"].get("errors", 0) == 0
     assert len(server.requests) == 3 + 6  # the two answers saved before the refusal were kept
 
 
@@ -208,7 +210,7 @@ def test_rejected_request_stops_the_run_with_the_servers_message(status, body, m
         assert not (out / "summary.json").exists()
         server.refuse_after = None
         summary = runner.run(config, resume=True, backend=backend)
-    assert summary["shell-text"]["count"] == 8 and summary["shell-text"]["failed_count"] == 0
+    assert summary["shell-text"]["count"] == 8 and summary["shell-text"]["errors"] == 0
     assert len(server.requests) == 3 + 6
 
 
@@ -254,3 +256,19 @@ def test_images_are_sent_as_the_local_processor_sees_them():
     assert decoded(image_data_url(rgba)).getpixel((0, 7)) == (255, 255, 255)
     opaque = rgba.convert("RGB")
     assert decoded(image_data_url(opaque)).tobytes() == opaque.tobytes()
+
+
+def test_finish_reason_length_counts_as_truncated(tmp_path, shell_dataset_dir):
+    with FakeChatServer(fail_first=0) as server:
+        config = _config(tmp_path / "cut", shell_dataset_dir, server.url, "--modalities", "text", "--limit", "4",
+                         "--num-actions", "3", "--api-key-env", "")
+        summary = runner.run(config)
+        assert summary["shell-text"]["truncated"] == 0 and summary["shell-text"]["errors"] == 0
+        server.finish_reason = "length"
+        config = _config(tmp_path / "cut2", shell_dataset_dir, server.url, "--modalities", "text", "--limit", "4",
+                         "--num-actions", "3", "--api-key-env", "")
+        summary = runner.run(config)
+    assert summary["shell-text"]["truncated"] == 4 and summary["shell-text"]["count"] == 4
+    records, _ = read_records(tmp_path / "cut2" / "responses" / "shell-text.jsonl")
+    assert [record["truncated"] for record in records] == [True] * 4
+    assert {body["max_tokens"] for body in server.answered} == {4096}  # the evaluator's default budget

@@ -61,13 +61,18 @@ def test_every_setting_writes_the_run_folder(tmp_path, backend, shell_dataset_di
     assert set(summary) == expected | {"baselines"}
     for key in expected:
         entry = summary[key]
-        assert AGGREGATE_KEYS <= set(entry) and entry["count"] == 2 and entry["failed_count"] == 0
+        assert AGGREGATE_KEYS <= set(entry) and entry["count"] == 2 and entry["errors"] == 0
         if key.startswith("chess"):
             assert CHESS_KEYS <= set(entry)
         if key.endswith("cascaded"):
             assert 0.0 <= entry["perception_accuracy"] <= 1.0 and entry["perception_count"] > 0
         assert summary["baselines"][key]
     assert summary["baselines"]["shell-text@1:chain-of-thought"]["random"]["accuracy"] == pytest.approx(1 / 3)
+    for key in expected:  # the tiny random model never stops within 4 tokens: every response is cut
+        assert summary[key]["truncated"] == 2 and summary[key]["accuracy_pm"] is not None
+    config = json.loads((out / "config.json").read_text())
+    assert {(s["style"], s["max_new_tokens"]) for s in config["settings"].values()} == {
+        ("chain-of-thought", 4), ("cascaded", 4)}
 
     selection = json.loads((out / "selection.json").read_text())["settings"]
     records, truncated = read_records(out / "responses" / "chess-image_L2_cascaded.jsonl")
