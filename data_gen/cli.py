@@ -45,6 +45,9 @@ def _verify_parser() -> ArgumentParser:
     p.add_argument("path")
     p.add_argument("--domain", help="chess or shell (default: from the folder)")
     p.add_argument("--no-images", action="store_true", help="skip decoding/rendering the images")
+    p.add_argument("--num-actions", type=int, default=10,
+                   help="prefix length whose fingerprints train and test must not share (default 10, the "
+                        "evaluation's default)")
     return p
 
 
@@ -67,9 +70,21 @@ def _verify(argv: list[str]) -> int:
     from data_gen.verify import verify_dataset
 
     args = _verify_parser().parse_args(argv)
-    report = verify_dataset(args.path, domain=args.domain, images=not args.no_images)
+    report = verify_dataset(args.path, domain=args.domain, images=not args.no_images, num_actions=args.num_actions)
     for split, n in report["rows"].items():
         print(f"{split}: {n} rows ok")
+    shared, length = report["shared_with_train"], report["num_actions"]
+    if shared is None:
+        print("train/test overlap: not checked (the folder lacks a train or a test split)")
+    elif shared:
+        for item in shared[:5]:
+            print(f"test row {item['test_row']} ({item['example_id']}) and train row {item['train_row']} "
+                  f"({item['train_example_id']}) share fingerprint {item['fingerprint']}", file=sys.stderr)
+        print(f"error: {len(shared)} test rows share their {length}-action prefix with a train row "
+              f"(fingerprints as in selection.json)", file=sys.stderr)
+        return 1
+    else:
+        print(f"train/test overlap: no {length}-action prefix shared")
     print(f"verified {report['domain']} dataset {args.path}")
     return 0
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
+from numbers import Integral
 from typing import Iterable
 
 import datasets
@@ -61,10 +64,25 @@ def truncate_row(row: dict, num_actions: int) -> dict:
     return out
 
 
-def select_prefixes(rows: Iterable[dict], num_actions: int, limit: int | None) -> list[dict]:
-    """The official selection: walk rows in order, truncate, skip repeated prefixes, stop at `limit`."""
+def prefix_fingerprint(initial_state, actions) -> str:
+    """SHA-256 (hex) of the JSON of `[initial_state, actions]`: the identity of a selected (truncated) row.
+
+    The JSON is exactly `json.dumps([initial_state, list(actions)])` with Python's defaults (ASCII only,
+    separators ", " and ": "), encoded as UTF-8: `[2, ["1 swap 2", "2 swap 3"]]` for a shell row,
+    `["rnbqkbnr/pppppppp/8/8/8/8/PPPPPPPP/RNBQKBNR w KQkq - 0 1", ["e2e4"]]` for a chess one. The state is
+    written as stored (an int for shell, the FEN string for chess); integer types of other libraries as ints.
+    """
+    if isinstance(initial_state, Integral) and not isinstance(initial_state, bool):
+        initial_state = int(initial_state)
+    text = json.dumps([initial_state, [str(action) for action in actions]])
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def select_prefix_rows(rows: Iterable[dict], num_actions: int, limit: int | None) -> list[tuple[int, dict]]:
+    """The official selection with each row's position in `rows`: walk rows in order, truncate, skip repeated
+    prefixes, stop at `limit`; fail when fewer than `limit` unique prefixes exist."""
     selected, seen = [], set()
-    for row in rows:
+    for position, row in enumerate(rows):
         if limit is not None and len(selected) >= limit:
             break
         short = truncate_row(row, num_actions)
@@ -72,7 +90,12 @@ def select_prefixes(rows: Iterable[dict], num_actions: int, limit: int | None) -
         if key in seen:
             continue
         seen.add(key)
-        selected.append(short)
+        selected.append((position, short))
     if limit is not None and len(selected) < limit:
         raise ValueError(f"only {len(selected)} unique {num_actions}-action prefixes exist, fewer than the {limit} asked for")
     return selected
+
+
+def select_prefixes(rows: Iterable[dict], num_actions: int, limit: int | None) -> list[dict]:
+    """The official selection: walk rows in order, truncate, skip repeated prefixes, stop at `limit`."""
+    return [row for _, row in select_prefix_rows(rows, num_actions, limit)]

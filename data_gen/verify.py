@@ -97,8 +97,37 @@ def verify_rows(rows: Iterable[dict], domain: str, images: bool = False) -> int:
     return count
 
 
-def verify_dataset(path: str, domain: str | None = None, images: bool = True) -> dict:
-    """Verify every split of a folder (ours, or a local copy of the official layout); returns row counts."""
+def _prefix_fingerprints(ds, num_actions: int):
+    """(row number, example_id, fingerprint of the first num_actions actions) per row, images never decoded."""
+    from data_gen.schema import prefix_fingerprint
+
+    text = ds.with_format(None).select_columns(["example_id", "initial_state", "actions"])
+    for position, row in enumerate(text):
+        yield position, row["example_id"], prefix_fingerprint(row["initial_state"], list(row["actions"])[:num_actions])
+
+
+def shared_prefixes(train, test, num_actions: int) -> list[dict]:
+    """Test rows whose first `num_actions` actions (all of a shorter row's) and initial state, as fingerprinted in
+    an evaluation's selection.json, are those of some train row: a model trained on train has seen them."""
+    seen = {}
+    for position, example_id, fingerprint in _prefix_fingerprints(train, num_actions):
+        seen.setdefault(fingerprint, (position, example_id))
+    shared = []
+    for position, example_id, fingerprint in _prefix_fingerprints(test, num_actions):
+        if fingerprint in seen:
+            train_row, train_id = seen[fingerprint]
+            shared.append({"fingerprint": fingerprint, "test_row": position, "example_id": example_id,
+                           "train_row": train_row, "train_example_id": train_id})
+    return shared
+
+
+def verify_dataset(path: str, domain: str | None = None, images: bool = True, num_actions: int = 10) -> dict:
+    """Verify every split of a folder (ours, or a local copy of the official layout); returns row counts and the
+    test rows whose `num_actions`-action prefix a train row shares (`shared_with_train`, None without both splits).
+
+    The default of 10 actions is the evaluation's default length; prefixes of that length are what a selection
+    manifest fingerprints, and a shared shorter prefix is a leak even when the whole trajectories differ.
+    """
     import os
 
     from data_gen.errors import DataGenError
@@ -107,6 +136,8 @@ def verify_dataset(path: str, domain: str | None = None, images: bool = True) ->
 
     if not os.path.isdir(path):
         raise DataGenError(f"dataset folder not found: {path}")
+    if not isinstance(num_actions, int) or num_actions < 0:
+        raise DataGenError(f"--num-actions must be a whole number >= 0, got {num_actions!r}")
     if _is_our_folder(path):
         domain = domain or (read_metadata(path) or {}).get("domain")
         splits = load_dataset_dict(path, images=images)
@@ -123,4 +154,7 @@ def verify_dataset(path: str, domain: str | None = None, images: bool = True) ->
     for split, ds in splits.items():
         rows = ds if images else ds.with_format(None)
         counts[split] = verify_rows(rows, domain, images=images)
-    return {"domain": domain, "rows": counts}
+    shared = None
+    if "train" in splits and "test" in splits:
+        shared = shared_prefixes(splits["train"], splits["test"], num_actions)
+    return {"domain": domain, "rows": counts, "num_actions": num_actions, "shared_with_train": shared}

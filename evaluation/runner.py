@@ -128,8 +128,9 @@ class RunData:
         }
 
 
-def select_rows(data: RunData, settings: dict[str, Setting], config: dict) -> dict[tuple, list[dict]]:
-    from data_gen.schema import select_prefixes
+def select_rows(data: RunData, settings: dict[str, Setting], config: dict) -> dict[tuple, list[tuple[int, dict]]]:
+    """(source row, truncated row) pairs per (domain, num_actions), by the official selection rule."""
+    from data_gen.schema import select_prefix_rows
 
     selections = {}
     for setting in settings.values():
@@ -138,14 +139,14 @@ def select_rows(data: RunData, settings: dict[str, Setting], config: dict) -> di
             continue
         rows = data.dataset(setting.domain, config["split"], False)
         try:
-            selections[key] = select_prefixes(rows, setting.num_actions, config["limit"])
+            selections[key] = select_prefix_rows(rows, setting.num_actions, config["limit"])
         except ValueError as error:
             raise EvaluationError(f"{setting.domain} {config['split']} split: {one_line(error)}") from None
     return selections
 
 
-def few_shot_rows(data: RunData, domain: str, num_actions: int, seed: int) -> list[dict]:
-    """FEW_SHOT_COUNT training rows drawn at random (seeded, the same for every test example)."""
+def few_shot_rows(data: RunData, domain: str, num_actions: int, seed: int) -> list[tuple[int, dict]]:
+    """FEW_SHOT_COUNT (train row, truncated row) pairs drawn at random (seeded, the same for every test example)."""
     from data_gen.schema import truncate_row
 
     train = data.dataset(domain, "train", False)
@@ -155,10 +156,20 @@ def few_shot_rows(data: RunData, domain: str, num_actions: int, seed: int) -> li
     for position in order:
         row = train[position]
         if len(row["actions"]) >= num_actions:
-            chosen.append(truncate_row(row, num_actions))
+            chosen.append((position, truncate_row(row, num_actions)))
         if len(chosen) == FEW_SHOT_COUNT:
             return chosen
     raise EvaluationError(f"the {domain} train split has fewer than {FEW_SHOT_COUNT} rows with {num_actions} actions")
+
+
+def manifest(pairs: list[tuple[int, dict]]) -> list[dict]:
+    """selection.json's record per selected row: its id, its row number in the split, and the SHA-256 of the JSON
+    of [initial_state, action prefix] (data_gen.schema.prefix_fingerprint), so two runs can be shown to score
+    the same rows."""
+    from data_gen.schema import prefix_fingerprint
+
+    return [{"example_id": str(row["example_id"]), "source_row": position,
+             "fingerprint": prefix_fingerprint(row["initial_state"], row["actions"])} for position, row in pairs]
 
 
 def prompt_summary(prompt: dict) -> str:
@@ -374,7 +385,7 @@ def run(config: dict, *, resume: bool = False, backend=None) -> dict:
 
     data = RunData(config)
     selections = select_rows(data, settings, config)
-    selection = {key: [str(r["example_id"]) for r in selections[(s.domain, s.num_actions)]] for key, s in settings.items()}
+    selection = {key: manifest(selections[(s.domain, s.num_actions)]) for key, s in settings.items()}
     few_shot = {}
     for setting in settings.values():
         if setting.style == "few-shot":
@@ -383,14 +394,14 @@ def run(config: dict, *, resume: bool = False, backend=None) -> dict:
             )
     selection_doc = {
         "settings": selection,
-        "few_shot": {f"{d}@{n}": [str(r["example_id"]) for r in rows] for (d, n), rows in few_shot.items()},
+        "few_shot": {f"{d}@{n}": manifest(pairs) for (d, n), pairs in few_shot.items()},  # rows of the train split
     }
     saved_selection = out_dir / "selection.json"
     if resume and saved_selection.exists() and read_json(saved_selection) != selection_doc:
         raise EvaluationError(f"{out_dir}: the data now selects other examples than the saved selection.json")
     for key, store in stores.items():
         for index, record in store.records.items():
-            if index >= len(selection[key]) or record["example_id"] != selection[key][index]:
+            if index >= len(selection[key]) or record["example_id"] != selection[key][index]["example_id"]:
                 raise EvaluationError(f"{store.path}: example {record['example_id']!r} is not in this run's selection")
 
     if backend is None:
@@ -409,8 +420,8 @@ def run(config: dict, *, resume: bool = False, backend=None) -> dict:
     write_run_info(out_dir, config, dataset={name: fp for name, fp in data.fingerprints().items()})
 
     for key, setting in settings.items():
-        rows = selections[(setting.domain, setting.num_actions)]
-        few = few_shot.get((setting.domain, setting.num_actions))
+        rows = [row for _, row in selections[(setting.domain, setting.num_actions)]]
+        few = [row for _, row in few_shot.get((setting.domain, setting.num_actions), [])] or None
         try:
             SettingRun(key, setting, rows, stores[key], backend, data, config, few).run()
         except RequestRejected as error:  # answers saved so far stay; --resume goes on from them

@@ -52,3 +52,25 @@ def test_bad_input_is_one_error_line_exit_2_and_nothing_written(tmp_path, capsys
 def test_verify_of_a_missing_folder_is_one_error_line(tmp_path, capsys):
     assert main(["verify", str(tmp_path / "nothing")]) == 2
     assert capsys.readouterr().err.strip().splitlines() == [f"error: dataset folder not found: {tmp_path / 'nothing'}"]
+
+
+def test_verify_reports_prefixes_shared_between_train_and_test(tmp_path, capsys):
+    out = tmp_path / "shell"
+    assert main(["--domain", "shell", "--out", str(out), "--train", "30", "--validation", "3", "--test", "12",
+                 "--num-actions", "4"]) == 0
+    capsys.readouterr()
+    # whole trajectories are disjoint across splits, and 4 actions is all a row has
+    assert main(["verify", str(out), "--no-images"]) == 0
+    assert "train/test overlap: no 10-action prefix shared" in capsys.readouterr().out
+    # one-swap prefixes (27 of them) cannot all differ between 30 train and 12 test rows
+    assert main(["verify", str(out), "--no-images", "--num-actions", "1"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("error: ") and "share their 1-action prefix with a train row" in err[-1]
+    from data_gen.loader import load_split
+    from data_gen.schema import prefix_fingerprint
+
+    train, test = (load_split("shell", str(out), split=s, images=False) for s in ("train", "test"))
+    words = err[0].split()
+    test_row, train_row, fingerprint = int(words[2]), int(words[7]), words[-1]
+    assert fingerprint == prefix_fingerprint(test[test_row]["initial_state"], test[test_row]["actions"][:1])
+    assert fingerprint == prefix_fingerprint(train[train_row]["initial_state"], train[train_row]["actions"][:1])

@@ -35,3 +35,29 @@ def test_select_prefixes_skips_repeated_prefixes_in_order_and_fails_when_short()
 
 def test_columns_are_the_metbench_schema():
     assert COLUMNS == ("example_id", "initial_state", "actions", "image_actions", "states", "final_state")
+
+
+def test_prefix_fingerprint_pins_its_json():
+    import hashlib
+
+    import numpy as np
+
+    from data_gen.schema import prefix_fingerprint
+
+    # the exact bytes hashed: json.dumps([initial_state, actions]) with Python's default separators
+    shell = prefix_fingerprint(2, ("1 swap 2", "2 swap 3"))
+    assert shell == hashlib.sha256(b'[2, ["1 swap 2", "2 swap 3"]]').hexdigest()
+    assert shell == "3dd7efbf3b92069f90b3722dbb47a6b6702e6db005e1238134c37e2c23244508"
+    start = "rnbqkbnr/pppppppp/8/8/8/8/PPPPPPPP/RNBQKBNR w KQkq - 0 1"
+    assert prefix_fingerprint(start, ["e2e4"]) == "4d6c814590d39c3f73dcaa2f369cffaf06d0092a5e1c5437f4bfb9a4520c0790"
+    assert prefix_fingerprint(np.int64(2), ["1 swap 2", "2 swap 3"]) == shell
+    assert prefix_fingerprint("2", ["1 swap 2", "2 swap 3"]) != shell  # the state as stored: a string is not an int
+    assert prefix_fingerprint(2, ["1 swap 2"]) != shell                # the prefix, not the whole row
+
+
+def test_select_prefix_rows_gives_source_rows():
+    from data_gen.schema import select_prefix_rows
+
+    rows = [_row(0, ["1 swap 2", "2 swap 3"]), _row(1, ["1 swap 2", "1 swap 3"]), _row(2, ["2 swap 3", "1 swap 2"])]
+    assert [(position, row["example_id"]) for position, row in select_prefix_rows(rows, 1, limit=2)] == [
+        (0, "r0"), (2, "r2")]

@@ -1,5 +1,6 @@
 """Where a run's examples come from: the official data when --data is absent, and only the images it shows."""
 
+import hashlib
 import json
 
 import datasets
@@ -106,9 +107,16 @@ def test_without_data_the_official_split_and_selection_rule_are_used(
     assert _run_official(out, "--modalities", "text", "image", "--num-actions", "10", "--limit", "3") == 0
 
     assert paths and set(paths) == {None}
-    expected = select_prefixes(real_load_split("shell", str(folders["hub"]), images=False), 10, 3)
+    source = real_load_split("shell", str(folders["hub"]), images=False)
+    expected = select_prefixes(source, 10, 3)
     selection = json.loads((out / "selection.json").read_text())["settings"]
-    assert selection == {key: [row["example_id"] for row in expected] for key in ("shell-text", "shell-image")}
+    assert set(selection) == {"shell-text", "shell-image"} and selection["shell-text"] == selection["shell-image"]
+    assert [m["example_id"] for m in selection["shell-text"]] == [row["example_id"] for row in expected]
+    for record in selection["shell-text"]:  # the source row holds the example; the fingerprint is of its prefix
+        raw = source[record["source_row"]]
+        assert raw["example_id"] == record["example_id"]
+        text = json.dumps([raw["initial_state"], raw["actions"][:10]])
+        assert record["fingerprint"] == hashlib.sha256(text.encode()).hexdigest()
     records, _ = read_records(out / "responses" / "shell-image.jsonl")
     assert [r["num_images"] for r in records] == [10, 10, 10]
     assert counters["decodes"] == 3 * 10 and counters["loader_renders"] == 0

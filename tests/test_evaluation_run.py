@@ -76,7 +76,7 @@ def test_every_setting_writes_the_run_folder(tmp_path, backend, shell_dataset_di
 
     selection = json.loads((out / "selection.json").read_text())["settings"]
     records, truncated = read_records(out / "responses" / "chess-image_L2_cascaded.jsonl")
-    assert not truncated and [r["example_id"] for r in records] == selection["chess-image@2:cascaded"]
+    assert not truncated and [r["example_id"] for r in records] == [m["example_id"] for m in selection["chess-image@2:cascaded"]]
     record = records[0]
     assert record["finished"] and len(record["actions"]) == 2 and record["num_images"] == 0
     assert {"response", "target", "scores", "prompt", "perception", "cascaded_actions"} <= set(record)
