@@ -1,4 +1,5 @@
-"""`python -m data_gen --domain chess|shell --out DIR [...]` and `python -m data_gen verify DIR`."""
+"""`python -m data_gen --domain chess|shell --out DIR [...]`, `python -m data_gen verify DIR` and
+`python -m data_gen export DIR --out OUT` (the hub layout)."""
 
 from __future__ import annotations
 
@@ -51,6 +52,26 @@ def _verify_parser() -> ArgumentParser:
     return p
 
 
+def _export_parser() -> ArgumentParser:
+    p = ArgumentParser(prog="python -m data_gen export",
+                       description="Write a data_gen folder in the hub layout (full/{split}-*.parquet, PNG image_actions).")
+    p.add_argument("path", help="a folder written by python -m data_gen")
+    p.add_argument("--out", required=True, help="output folder (written atomically)")
+    p.add_argument("--rows-per-shard", type=int, help="rows per parquet file (default: about 20,000 images each)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
+    return p
+
+
+def _export(argv: list[str]) -> int:
+    from data_gen.export import export_dataset
+
+    args = _export_parser().parse_args(argv)
+    summary = export_dataset(args.path, args.out, overwrite=args.overwrite, rows_per_shard=args.rows_per_shard)
+    rows = ", ".join(f"{s} {n} ({len(summary['shards'][s])} shards)" for s, n in summary["rows"].items())
+    print(f"wrote {summary['domain']} dataset to {summary['out']} in the hub layout (config full): {rows}")
+    return 0
+
+
 def _print_summary(summary: dict) -> None:
     rows = ", ".join(f"{s} {n}" for s, n in summary["rows"].items())
     unique = ", ".join(f"{s} {n}" for s, n in summary["unique_prefixes"].items())
@@ -94,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if argv[:1] == ["verify"]:
             return _verify(argv[1:])
+        if argv[:1] == ["export"]:
+            return _export(argv[1:])
         args = _generate_parser().parse_args(argv)
         from data_gen.generate import generate_dataset
 

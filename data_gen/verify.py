@@ -129,6 +129,7 @@ def verify_dataset(path: str, domain: str | None = None, images: bool = True, nu
     manifest fingerprints, and a shared shorter prefix is a leak even when the whole trajectories differ.
     """
     import os
+    from pathlib import Path
 
     from data_gen.errors import DataGenError
     from data_gen.loader import _is_our_folder, infer_domain, load_dataset_dict, read_metadata
@@ -148,7 +149,10 @@ def verify_dataset(path: str, domain: str | None = None, images: bool = True, nu
 
         if domain is None:
             domain = infer_domain(load_official("chess", split="test", path=path))
-        splits = {s: load_split(domain, path=path, split=s, images=images) for s in SPLITS}
+        shards = Path(path) / "full"
+        # a local hub layout holds the splits it has shards of (an export leaves out empty splits)
+        present = [s for s in SPLITS if not shards.is_dir() or any(shards.glob(f"{s}-*.parquet"))]
+        splits = {s: load_split(domain, path=path, split=s, images=images) for s in present}
     check_domain(domain)
     counts = {}
     for split, ds in splits.items():
