@@ -59,8 +59,8 @@ def server_message(body: bytes) -> str:
 
 def image_data_url(image) -> str:
     """A base64 PNG data URL of `image` in RGB, with any transparency composited onto white as the transformers
-    image processors do (`convert_to_rgb`): a server decodes a PNG to RGB by dropping the alpha channel, which would
-    turn a transparent background black and show it other pixels than the local backend's processor sees."""
+    image processors do (`convert_to_rgb`): a server may decode a PNG to RGB by dropping the alpha channel
+    (`transformers serve` does), which turns a transparent background black: other pixels than the hf backend's."""
     from PIL import Image
 
     if "A" in image.getbands() or image.info.get("transparency") is not None:
