@@ -1,7 +1,9 @@
 """Randomly initialised VLMs of real families, small enough for CPU tests and the demo.
 
 Each folder holds a model, a tokenizer trained on the project's own strings, the family's chat template (as TRL
-ships it), and the family's PIL image processor set to 112 px images worth 16 image tokens each.
+ships it), and the family's PIL image processor, by default set to 112 px images worth 16 image tokens each. The
+image geometry can be chosen: a 112 px chess board shares 16 tokens among its 64 squares, which may be too coarse
+to read a move from, so `image_size` and (for Gemma 3) `image_tokens` are arguments of `build_tiny_model`.
 """
 
 from __future__ import annotations
@@ -40,6 +42,14 @@ IMAGE_SIZE = 112
 IMAGE_TOKENS = 16
 COMPLETE_MARKER = "tiny_model_complete"
 TEMPLATE_FILES = {"gemma3": "gemma3", "qwen2_5_vl": "qwen2_5_vl", "qwen3_vl": "qwen3_vl", "smolvlm": "smolvlm"}
+
+
+@dataclass(frozen=True)
+class ImageGeometry:
+    """Pixels per side of an action image and the image tokens the language model sees for it."""
+
+    size: int = IMAGE_SIZE
+    tokens: int = IMAGE_TOKENS
 
 
 @dataclass(frozen=True)
@@ -151,7 +161,7 @@ def _mrope_section(head_dim: int, interleaved: bool) -> list[int]:
     return [half - 2 * spatial, spatial, spatial]
 
 
-def _gemma3(tok, text: TextSize, vision: VisionSize):
+def _gemma3(tok, text: TextSize, vision: VisionSize, image: ImageGeometry = ImageGeometry()):
     head_dim = text.hidden // text.heads
     config = Gemma3Config(
         text_config={
@@ -176,16 +186,16 @@ def _gemma3(tok, text: TextSize, vision: VisionSize):
             "intermediate_size": vision.intermediate,
             "num_hidden_layers": vision.layers,
             "num_attention_heads": vision.heads,
-            "image_size": IMAGE_SIZE,
-            "patch_size": 14,  # 8 x 8 patches, pooled 2 x 2 into 16 tokens
+            "image_size": image.size,
+            "patch_size": 14,  # 112 px: 8 x 8 patches, pooled 2 x 2 into 16 tokens
         },
-        mm_tokens_per_image=IMAGE_TOKENS,
+        mm_tokens_per_image=image.tokens,
         boi_token_index=tok.boi_token_id,
         eoi_token_index=tok.eoi_token_id,
         image_token_index=tok.image_token_id,
     )
-    image_processor = Gemma3ImageProcessorPil(size={"height": IMAGE_SIZE, "width": IMAGE_SIZE})
-    processor = Gemma3Processor(image_processor, tok, chat_template=tok.chat_template, image_seq_length=IMAGE_TOKENS)
+    image_processor = Gemma3ImageProcessorPil(size={"height": image.size, "width": image.size})
+    processor = Gemma3Processor(image_processor, tok, chat_template=tok.chat_template, image_seq_length=image.tokens)
     return config, processor
 
 
@@ -219,7 +229,7 @@ def _qwen_ids(tok) -> dict:
     }
 
 
-def _qwen2_5_vl(tok, text: TextSize, vision: VisionSize):
+def _qwen2_5_vl(tok, text: TextSize, vision: VisionSize, image: ImageGeometry = ImageGeometry()):
     config = Qwen2_5_VLConfig(
         text_config=_qwen_text(tok, text, interleaved=False),
         vision_config={
@@ -230,20 +240,21 @@ def _qwen2_5_vl(tok, text: TextSize, vision: VisionSize):
             "out_hidden_size": text.hidden,
             "patch_size": 14,
             "spatial_merge_size": 2,
-            "window_size": IMAGE_SIZE,
+            "window_size": image.size,
             "fullatt_block_indexes": [vision.layers - 1],
         },
         **_qwen_ids(tok),
     )
     # 112 x 112 px = 8 x 8 patches of 14 px, merged 2 x 2 into 16 tokens
-    pixels = IMAGE_SIZE * IMAGE_SIZE
+    pixels = image.size * image.size
     image_processor = Qwen2VLImageProcessorPil(
         size={"shortest_edge": pixels, "longest_edge": pixels}, patch_size=14, merge_size=2
     )
     return config, Qwen2_5_VLImageOnlyProcessor(image_processor, tok, chat_template=tok.chat_template)
 
 
-def _qwen3_vl(tok, text: TextSize, vision: VisionSize):
+def _qwen3_vl(tok, text: TextSize, vision: VisionSize, image: ImageGeometry = ImageGeometry()):
+    side = _qwen3_side(image.size)
     config = Qwen3VLConfig(
         text_config=_qwen_text(tok, text, interleaved=True),
         vision_config={
@@ -254,20 +265,20 @@ def _qwen3_vl(tok, text: TextSize, vision: VisionSize):
             "out_hidden_size": text.hidden,
             "patch_size": 16,
             "spatial_merge_size": 2,
-            "num_position_embeddings": 64,
+            "num_position_embeddings": (side // 16) ** 2,
             "deepstack_visual_indexes": [0],
         },
         **_qwen_ids(tok),
     )
     # Qwen3-VL patches are 16 px: a 112 px image is resized to 128 px = 8 x 8 patches, merged into 16 tokens
-    pixels = 128 * 128
+    pixels = side * side
     image_processor = Qwen2VLImageProcessorPil(
         size={"shortest_edge": pixels, "longest_edge": pixels}, patch_size=16, merge_size=2
     )
     return config, Qwen3VLImageOnlyProcessor(image_processor, tok, chat_template=tok.chat_template)
 
 
-def _smolvlm(tok, text: TextSize, vision: VisionSize):
+def _smolvlm(tok, text: TextSize, vision: VisionSize, image: ImageGeometry = ImageGeometry()):
     config = SmolVLMConfig(
         text_config={
             "model_type": "llama",
@@ -287,8 +298,8 @@ def _smolvlm(tok, text: TextSize, vision: VisionSize):
             "intermediate_size": vision.intermediate,
             "num_hidden_layers": vision.layers,
             "num_attention_heads": vision.heads,
-            "image_size": IMAGE_SIZE,
-            "patch_size": 14,  # 8 x 8 patches, pixel-shuffled by 2 into 16 tokens
+            "image_size": image.size,
+            "patch_size": 14,  # 112 px: 8 x 8 patches, pixel-shuffled by 2 into 16 tokens
         },
         scale_factor=2,
         image_token_id=tok.image_token_id,
@@ -296,16 +307,50 @@ def _smolvlm(tok, text: TextSize, vision: VisionSize):
     )
     image_processor = SmolVLMImageProcessorPil(
         do_image_splitting=False,
-        size={"longest_edge": IMAGE_SIZE},
-        max_image_size={"longest_edge": IMAGE_SIZE},
+        size={"longest_edge": image.size},
+        max_image_size={"longest_edge": image.size},
     )
     processor = SmolVLMImageOnlyProcessor(
-        image_processor, tok, image_seq_len=IMAGE_TOKENS, chat_template=tok.chat_template
+        image_processor, tok, image_seq_len=image.tokens, chat_template=tok.chat_template
     )
     return config, processor
 
 
 _BUILDERS = {"gemma3": _gemma3, "qwen2_5_vl": _qwen2_5_vl, "qwen3_vl": _qwen3_vl, "smolvlm": _smolvlm}
+
+
+def _qwen3_side(size: int) -> int:
+    """Qwen3-VL resizes to a multiple of 32 px (16 px patches merged 2 x 2)."""
+    return -(-size // 32) * 32
+
+
+def image_geometry(family: str, image_size: int = IMAGE_SIZE, image_tokens: int | None = None) -> ImageGeometry:
+    """The image geometry of a tiny `family` model; ValueError (one line) when the family cannot have it.
+
+    Gemma 3 pools its 14 px patches into any square number of tokens that divides the patch grid; the other
+    families merge 2 x 2 patches, so their token count follows from the size (`image_tokens` None, or that count).
+    """
+    if not isinstance(image_size, int) or isinstance(image_size, bool) or image_size < 28:
+        raise ValueError(f"image_size must be a whole number of pixels >= 28, got {image_size!r}")
+    if family == "gemma3":
+        if image_size % 14:
+            raise ValueError(f"gemma3: image_size must be a multiple of the 14 px patch, got {image_size}")
+        tokens = IMAGE_TOKENS if image_tokens is None else image_tokens
+        patches, side = image_size // 14, round(tokens ** 0.5) if isinstance(tokens, int) and tokens > 0 else 0
+        if side * side != tokens or patches % side:
+            raise ValueError(f"gemma3: {image_tokens!r} image tokens must be a square number whose side divides the "
+                             f"{patches} x {patches} patches of a {image_size} px image")
+        return ImageGeometry(image_size, tokens)
+    if family == "qwen3_vl":
+        tokens = (_qwen3_side(image_size) // 32) ** 2
+    else:
+        if image_size % 28:
+            raise ValueError(f"{family}: image_size must be a multiple of 28 px (14 px patches merged 2 x 2), "
+                             f"got {image_size}")
+        tokens = (image_size // 28) ** 2
+    if image_tokens is not None and image_tokens != tokens:
+        raise ValueError(f"{family}: a {image_size} px image is {tokens} image tokens, not {image_tokens}")
+    return ImageGeometry(image_size, tokens)
 
 
 def _stop_ids(tok) -> list[int]:
@@ -315,11 +360,11 @@ def _stop_ids(tok) -> list[int]:
     return ids
 
 
-def _write(folder: Path, family: str, size: str, seed: int) -> None:
+def _write(folder: Path, family: str, size: str, seed: int, image: ImageGeometry) -> None:
     specials, named = _tokens(family)
     raw = train_tokenizer(build_corpus(seed=seed), specials)
     tok = wrap_tokenizer(raw, named, chat_template(family), PHRASES)
-    config, processor = _BUILDERS[family](tok, TEXT_SIZES[size], VISION_SIZES[size])
+    config, processor = _BUILDERS[family](tok, TEXT_SIZES[size], VISION_SIZES[size], image)
     torch.manual_seed(seed)
     model = AutoModelForImageTextToText.from_config(config)
     model.generation_config = GenerationConfig(
@@ -330,34 +375,43 @@ def _write(folder: Path, family: str, size: str, seed: int) -> None:
     )
     model.save_pretrained(folder)
     processor.save_pretrained(folder)
-    (folder / COMPLETE_MARKER).write_text(f"{family} {size} seed={seed}\n")
+    (folder / COMPLETE_MARKER).write_text(f"{family} {size} seed={seed} image={image.size}px/{image.tokens}\n")
 
 
-def build_tiny_model(out_dir: str | os.PathLike, family: str = "gemma3", size: str = "test", seed: int = 0) -> Path:
+def _built_image(marker_words: list[str]) -> str:
+    """The `image=` word of a completion marker (markers written before it existed mean the default)."""
+    return next((w for w in marker_words if w.startswith("image=")), f"image={IMAGE_SIZE}px/{IMAGE_TOKENS}")
+
+
+def build_tiny_model(out_dir: str | os.PathLike, family: str = "gemma3", size: str = "test", seed: int = 0,
+                     image_size: int = IMAGE_SIZE, image_tokens: int | None = None) -> Path:
     """Build (or reuse) a tiny random-weight VLM of `family` in `out_dir` and return the folder.
 
     A folder is reused only when its completion marker, written last, is present (ValueError when it names another
-    family or size); otherwise it is rebuilt in a temporary sibling folder and moved into place, so an interrupted
-    build never leaves a folder that looks done.
+    family, size or image geometry); otherwise it is rebuilt in a temporary sibling folder and moved into place, so
+    an interrupted build never leaves a folder that looks done.
     """
     if family not in FAMILIES:
         raise ValueError(f"unknown family {family!r}; choose one of {', '.join(FAMILIES)}")
     if size not in SIZES:
         raise ValueError(f"unknown size {size!r}; choose one of {', '.join(SIZES)}")
+    image = image_geometry(family, image_size, image_tokens)
     folder = Path(out_dir)
     marker = folder / COMPLETE_MARKER
     if marker.is_file():
-        built = marker.read_text().split()[:2]
-        if built != [family, size]:  # the seed may differ: a folder is reused whatever seed built it
+        words = marker.read_text().split()
+        wanted = f"image={image.size}px/{image.tokens}"
+        if words[:2] != [family, size] or _built_image(words) != wanted:  # a folder is reused whatever seed built it
+            built = " ".join(words[:2]) or "unknown"
             raise ValueError(
-                f"{folder} already holds a tiny {' '.join(built) or 'unknown'} model, not {family} {size}: "
+                f"{folder} already holds a tiny {built} model ({_built_image(words)}), not {family} {size} ({wanted}): "
                 "pass another folder or remove this one"
             )
         return folder
     folder.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
     try:
-        _write(staging, family, size, seed)
+        _write(staging, family, size, seed, image)
         if folder.exists():
             shutil.rmtree(folder)
         staging.rename(folder)

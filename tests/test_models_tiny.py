@@ -137,3 +137,41 @@ def test_a_folder_of_another_family_or_size_is_not_reused(tiny_gemma3_dir):
             build_tiny_model(tiny_gemma3_dir, **kwargs)
     assert build_tiny_model(tiny_gemma3_dir, seed=7) == tiny_gemma3_dir  # another seed reuses it
     assert (tiny_gemma3_dir / COMPLETE_MARKER).read_text() == marker
+
+
+@pytest.mark.parametrize("family,size,tokens,expected", [
+    ("gemma3", 112, 64, 64), ("gemma3", 224, 64, 64), ("gemma3", 112, None, 16), ("qwen2_5_vl", 224, None, 64),
+    ("smolvlm", 112, 16, 16), ("qwen3_vl", 112, None, 16),
+])
+def test_image_geometry_per_family(family, size, tokens, expected):
+    from models.tiny import image_geometry
+
+    geometry = image_geometry(family, size, tokens)
+    assert (geometry.size, geometry.tokens) == (size, expected)
+
+
+@pytest.mark.parametrize("family,size,tokens,message", [
+    ("gemma3", 112, 12, "square number"), ("gemma3", 112, 9, "divides the 8 x 8 patches"),
+    ("gemma3", 100, None, "multiple of the 14 px patch"), ("qwen2_5_vl", 112, 64, "is 16 image tokens, not 64"),
+    ("smolvlm", 126, None, "multiple of 28"), ("gemma3", 14, None, ">= 28"),
+])
+def test_impossible_image_geometry_is_one_line(family, size, tokens, message, tmp_path):
+    from models.tiny import image_geometry
+
+    with pytest.raises(ValueError, match=message):
+        image_geometry(family, size, tokens)
+    with pytest.raises(ValueError, match=message):
+        build_tiny_model(tmp_path / "m", family=family, image_size=size, image_tokens=tokens)
+    assert not (tmp_path / "m").exists()
+
+
+def test_more_image_tokens_reach_the_model_and_are_part_of_the_folder(tmp_path):
+    folder = build_tiny_model(tmp_path / "m", image_size=112, image_tokens=64)
+    model, processor = load_model_and_processor(str(folder))
+    inputs = _inputs(processor)
+    assert int((inputs["input_ids"] == _image_token_id(model)).sum()) == NUM_IMAGES * 64
+    with torch.no_grad():
+        assert model(**inputs).logits.shape[1] == inputs["input_ids"].shape[1]
+    assert build_tiny_model(folder, image_size=112, image_tokens=64) == folder  # the same geometry: reused
+    with pytest.raises(ValueError, match=r"\(image=112px/64\), not gemma3 test \(image=112px/16\)"):
+        build_tiny_model(folder)
