@@ -1,4 +1,5 @@
-# Two entry points: `make demo` (the whole pipeline on the built-in tiny default) and `make test`.
+# Entry points: `make demo` (the whole pipeline on the built-in tiny default), `make table` (the paper's four GRPO
+# settings, SEEDS="0 1 2" for the shell-text seeds) and `make test`.
 # Both create .venv on first use. Without a GPU, torch is the CPU build; set TORCH_SPEC or
 # TORCH_INDEX (e.g. https://download.pytorch.org/whl/cpu) to choose another build.
 PYTHON ?= python3
@@ -10,8 +11,9 @@ HAS_GPU := $(shell command -v nvidia-smi >/dev/null 2>&1 && nvidia-smi -L >/dev/
 export HF_HUB_OFFLINE ?= 1
 export HF_DATASETS_OFFLINE ?= 1
 export TOKENIZERS_PARALLELISM ?= false
+SEEDS ?=
 
-.PHONY: demo test install bench clean
+.PHONY: demo table test install bench clean
 
 install: $(VENV)/.installed
 
@@ -26,6 +28,9 @@ $(VENV)/.installed: pyproject.toml
 demo: install
 	$(PY) -m pipeline.demo --config configs/demo.yaml
 
+table: install
+	$(PY) -m pipeline.table --output-dir runs/table $(if $(strip $(SEEDS)),--seeds $(SEEDS))
+
 test: install
 	$(PY) -m pytest -q
 
@@ -36,4 +41,4 @@ bench: install
 	$(PY) bench/grpo_overhead_bench.py
 
 clean:
-	rm -rf runs/demo .cache
+	rm -rf runs/demo runs/table .cache

@@ -1,4 +1,8 @@
-"""The demo recipe: one YAML file with a section per stage, checked before anything runs."""
+"""The demo recipe: one YAML file with a section per stage, checked before anything runs.
+
+A recipe picks one of the paper's four GRPO settings (`domain: chess|shell`, `trained_modality: text|image`);
+the pipeline derives what follows from them (the GRPO reward, the metrics, the report's layout).
+"""
 
 from __future__ import annotations
 
@@ -6,14 +10,31 @@ from pathlib import Path
 
 import yaml
 
+from common.constants import DOMAINS
+
+TRAINED_MODALITIES = ("text", "image")
 SECTIONS = ("data", "model", "evaluation", "sft", "grpo")
-TOP_KEYS = {"output_dir", "seed", "num_threads", "domain", "trained_modality", *SECTIONS}
+OPTIONAL_SECTIONS = ("perception",)  # a warm-up that teaches the model to read one action image first
+TOP_KEYS = {"output_dir", "seed", "num_threads", "domain", "trained_modality", *SECTIONS, *OPTIONAL_SECTIONS}
 DATA_KEYS = {"train", "validation", "test", "num_actions", "image_size"}
-MODEL_KEYS = {"family", "size", "path"}  # path: reuse a folder made by models.tiny
+MODEL_KEYS = {"family", "size", "path", "image_tokens"}  # path: reuse a folder made by models.tiny
 EVAL_KEYS = {"limit", "modalities", "batch_size", "max_new_tokens", "samples_per_stage"}
 # Set by the pipeline from the other sections, so a stage config cannot disagree with them.
 STAGE_OWNED = {"model_name_or_path", "dataset_path", "output_dir", "domain", "modality", "num_actions",
                "image_size", "seed"}
+# Set by the pipeline for each training stage: the reward follows from the domain, and the final model must be
+# saved where the next stage reads it. A recipe naming them would be silently overridden, so it is refused.
+TRAINING_OWNED = {
+    "sft": {"save_strategy", "task"},
+    "perception": {"save_strategy", "task"},
+    "grpo": {"reward_funcs", "reward_weights", "save_strategy", "save_steps", "save_total_limit", "save_only_model"},
+}
+OWNED_WHY = {
+    "reward_funcs": "the domain picks it (chess_per_square for chess, shell_binary for shell)",
+    "reward_weights": "the domain's one reward has weight 1",
+    "task": "the section picks it",
+}
+GROUP_SIZE = 8  # the paper's GRPO group size
 
 
 class ConfigError(ValueError):
@@ -37,6 +58,17 @@ def _positive_int(section: str, values: dict, key: str) -> None:
         raise ConfigError(f"{section}.{key}: a positive integer is required, got {value!r}")
 
 
+def _training_section(config: dict, name: str) -> None:
+    stage = _section(config, name, None)
+    owned = sorted(set(stage) & STAGE_OWNED)
+    if owned:
+        raise ConfigError(f"{name}.{owned[0]}: set by the pipeline, remove it from the stage section")
+    owned = sorted(set(stage) & TRAINING_OWNED[name])
+    if owned:
+        why = OWNED_WHY.get(owned[0], "the pipeline saves each stage's final model where the next stage reads it")
+        raise ConfigError(f"{name}.{owned[0]}: set by the pipeline ({why}); remove it from the recipe")
+
+
 def validate(config: dict) -> dict:
     if not isinstance(config, dict):
         raise ConfigError("the config must be a mapping with sections " + ", ".join(SECTIONS))
@@ -46,9 +78,9 @@ def validate(config: dict) -> dict:
     for key in ("output_dir",):
         if not isinstance(config.get(key), str) or not config[key]:
             raise ConfigError(f"{key}: a path is required")
-    if config.get("domain") != "shell":
-        raise ConfigError(f"domain: the demo runs the shell game, got {config.get('domain')!r}")
-    if config.get("trained_modality") not in ("text", "image"):
+    if config.get("domain") not in DOMAINS:
+        raise ConfigError(f"domain: {' or '.join(DOMAINS)}, got {config.get('domain')!r}")
+    if config.get("trained_modality") not in TRAINED_MODALITIES:
         raise ConfigError(f"trained_modality: text or image, got {config.get('trained_modality')!r}")
     for key in ("seed", "num_threads"):
         value = config.get(key)
@@ -60,6 +92,15 @@ def validate(config: dict) -> dict:
     model = _section(config, "model", MODEL_KEYS)
     if model.get("size") not in ("test", "demo"):
         raise ConfigError(f"model.size: test or demo, got {model.get('size')!r}")
+    if "image_tokens" in model:
+        _positive_int("model", model, "image_tokens")
+    if not model.get("path"):
+        from models.tiny import image_geometry
+
+        try:
+            image_geometry(model.get("family", "gemma3"), data["image_size"], model.get("image_tokens"))
+        except ValueError as error:
+            raise ConfigError(f"model.image_tokens / data.image_size: {error}") from None
     evaluation = _section(config, "evaluation", EVAL_KEYS)
     for key in ("limit", "batch_size", "max_new_tokens", "samples_per_stage"):
         _positive_int("evaluation", evaluation, key)
@@ -71,15 +112,19 @@ def validate(config: dict) -> dict:
     if evaluation["limit"] > data["test"]:
         raise ConfigError(f"evaluation.limit: {evaluation['limit']} is more than data.test ({data['test']})")
     for name in ("sft", "grpo"):
-        stage = _section(config, name, None)
-        owned = sorted(set(stage) & STAGE_OWNED)
-        if owned:
-            raise ConfigError(f"{name}.{owned[0]}: set by the pipeline, remove it from the stage section")
+        _training_section(config, name)
+    if "perception" in config:
+        _training_section(config, "perception")
     grpo = config["grpo"]
     _positive_int("grpo", grpo, "max_steps")
-    if grpo.get("num_generations", 8) != 8:
-        raise ConfigError("grpo.num_generations: the demo uses groups of 8")
+    if grpo.get("num_generations", GROUP_SIZE) != GROUP_SIZE:
+        raise ConfigError(f"grpo.num_generations: the demo uses the paper's groups of {GROUP_SIZE}")
     return config
+
+
+def setting_key(config: dict) -> str:
+    """`shell-text`, `chess-image`, ...: the domain and the trained modality, as the table keys them."""
+    return f"{config['domain']}-{config['trained_modality']}"
 
 
 def load_config(path: str | Path, overrides: dict | None = None) -> dict:

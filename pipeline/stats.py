@@ -1,4 +1,5 @@
-"""Paired comparison of two evaluations of the same examples (McNemar's exact test)."""
+"""Paired comparisons of two evaluations of the same examples: McNemar's exact test (shell, right or wrong) and
+the Wilcoxon signed-rank test (chess, per-example scores in [0, 1])."""
 
 from __future__ import annotations
 
@@ -28,3 +29,39 @@ def paired_outcomes(before: dict[str, bool], after: dict[str, bool]) -> tuple[li
         raise ValueError(f"the two runs hold different examples (e.g. {missing[0]!r})")
     keys = list(before)
     return [before[k] for k in keys], [after[k] for k in keys]
+
+
+WILCOXON = "Wilcoxon signed-rank (two-sided, zero differences dropped, normal approximation with tie correction)"
+
+
+def paired_wilcoxon(before: list[float], after: list[float]) -> dict:
+    """Two-sided Wilcoxon signed-rank test of paired per-example scores (chess per-square or changed-square).
+
+    Examples whose two scores are equal carry no information about the direction and are dropped (Wilcoxon's own
+    treatment); ranks of tied differences are averaged and the normal approximation corrects for ties, which
+    are common here (many boards differ by exactly one square). With no non-zero difference p is 1.
+    """
+    from scipy.stats import wilcoxon
+
+    if len(before) != len(after):
+        raise ValueError(f"paired scores differ in length: {len(before)} vs {len(after)}")
+    differences = [a - b for b, a in zip(before, after)]
+    improved = sum(1 for d in differences if d > 0)
+    worsened = sum(1 for d in differences if d < 0)
+    mean = sum(differences) / len(differences) if differences else 0.0
+    if improved + worsened == 0:
+        p_value = 1.0
+    else:
+        p_value = float(wilcoxon(differences, zero_method="wilcox", correction=False, method="approx").pvalue)
+    return {"improved": improved, "worsened": worsened, "count": len(differences), "mean_difference": mean,
+            "p_value": min(1.0, p_value), "test": WILCOXON}
+
+
+def paired_scores(before: dict[str, float | None], after: dict[str, float | None]) -> tuple[list[float], list[float]]:
+    """Scores keyed by example id, in the order of `before`; examples scored None in either run are left out
+    (a board with no changed square has no changed-square score). Both runs must hold the same examples."""
+    if set(before) != set(after):
+        missing = sorted(set(before) ^ set(after))
+        raise ValueError(f"the two runs hold different examples (e.g. {missing[0]!r})")
+    keys = [k for k in before if before[k] is not None and after[k] is not None]
+    return [float(before[k]) for k in keys], [float(after[k]) for k in keys]

@@ -7,10 +7,16 @@ from dataclasses import dataclass, field
 from common.constants import DOMAINS, MODALITIES, TINY_FAMILIES, TINY_SIZES
 from sft_warmup.demonstrations import DEFAULT_DEMO_STYLE, DEMO_STYLES
 
+TASKS = ("tracking", "perception")
+
 
 @dataclass
 class ScriptArguments:
     domain: str = field(default="shell", metadata={"help": "chess or shell"})
+    task: str = field(default="tracking", metadata={
+        "help": "tracking (benchmark prompts answered with step-by-step demonstrations) or perception (the "
+                "benchmark's one-image question answered with the action's text: a warm-up that teaches reading "
+                "action images)"})
     modality: str = field(default="text", metadata={"help": "text, image or mixed actions in the prompts"})
     image_fraction: float | None = field(default=None, metadata={"help": "share of image actions (mixed only)"})
     num_actions: int = field(default=10, metadata={"help": "actions per demonstration (rows are truncated)"})
@@ -45,6 +51,8 @@ class ScriptArguments:
         """Raise ValueError with one line saying what is wrong."""
         if self.domain not in DOMAINS:
             raise ValueError(f"domain must be one of {', '.join(DOMAINS)}, got {self.domain!r}")
+        if self.task not in TASKS:
+            raise ValueError(f"task must be one of {', '.join(TASKS)}, got {self.task!r}")
         if self.modality not in MODALITIES:
             raise ValueError(f"modality must be one of {', '.join(MODALITIES)}, got {self.modality!r}")
         if self.modality == "mixed" and (self.image_fraction is None or not 0.0 <= self.image_fraction <= 1.0):

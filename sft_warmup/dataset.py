@@ -101,3 +101,59 @@ def build_sft_dataset(domain: str, *, dataset_path: str | None, split: str = TRA
     return build_sft_examples(text_rows, domain, num_actions=num_actions, num_demonstrations=num_demonstrations,
                               demo_style=demo_style, modality=modality, image_fraction=image_fraction,
                               images_for=images_for, min_num_actions=min_num_actions)
+
+
+def perception_features() -> datasets.Features:
+    part = {"type": datasets.Value("string"), "text": datasets.Value("string")}
+    return datasets.Features({
+        "prompt": datasets.List({"role": datasets.Value("string"), "content": datasets.List(part)}),
+        "completion": datasets.List({"role": datasets.Value("string"), "content": datasets.Value("string")}),
+        "images": datasets.List(datasets.Image()),
+        "example_id": datasets.Value("string"),
+        "action": datasets.Value("string"),
+    })
+
+
+def perception_example(domain: str, action: str, image, example_id: str) -> dict:
+    """The benchmark's perception question about one action image, answered with the action's text."""
+    from data_gen.prompts import build_perception_prompt
+
+    prompt = build_perception_prompt(domain, image)
+    return {"prompt": prompt["prompt"], "completion": [{"role": "assistant", "content": action}],
+            "images": prompt["images"], "example_id": example_id, "action": action}
+
+
+def perception_actions(rows: Iterable[dict], num_actions: int, count: int | None) -> list[tuple[int, int, str]]:
+    """(row index, action position, action) of the first `count` actions among each row's first `num_actions`,
+    row by row: actions keep their natural frequencies (a common move is seen more often, as in tracking)."""
+    chosen = []
+    for index, row in enumerate(rows):
+        for position, action in enumerate(row["actions"][:num_actions]):
+            chosen.append((index, position, str(action)))
+            if count is not None and len(chosen) >= count:
+                return chosen
+    return chosen
+
+
+def build_perception_dataset(domain: str, *, dataset_path: str | None, num_actions: int = 10,
+                             num_demonstrations: int | None = 1000, image_size: int | None = None) -> datasets.Dataset:
+    """Single-image perception examples (one action image -> its action text) from the training split's actions."""
+    from data_gen.loader import load_split
+    from data_gen.prompts import _check_domain
+
+    _check_domain(domain)
+    text_rows = load_split(domain, path=dataset_path, split=TRAIN_SPLIT, images=False)
+    chosen = perception_actions(text_rows, num_actions, num_demonstrations)
+    if not chosen:
+        raise ValueError("no training actions to build perception examples from")
+    image_rows = load_split(domain, path=dataset_path, split=TRAIN_SPLIT, images=True, image_size=image_size)
+    features, chunks, row, row_index = perception_features(), [], None, None
+    for start in range(0, len(chosen), _CHUNK):
+        examples = []
+        for index, position, action in chosen[start:start + _CHUNK]:
+            if index != row_index:  # a row's images are drawn (or decoded) once for all its actions
+                row, row_index = image_rows[index], index
+            examples.append(perception_example(domain, action, row["image_actions"][position],
+                                               f"{row['example_id']}:{position}"))
+        chunks.append(datasets.Dataset.from_list(examples, features=features))
+    return datasets.concatenate_datasets(chunks) if len(chunks) > 1 else chunks[0]

@@ -21,8 +21,9 @@ class AccuracyStop(TrainerCallback):
     """Every `every` steps, decode `prompts` greedily; stop training once accuracy >= `threshold`."""
 
     def __init__(self, prompts: list[dict], targets: list, domain: str, processor, *, threshold: float,
-                 every: int, max_new_tokens: int, output_dir: str):
+                 every: int, max_new_tokens: int, output_dir: str, task: str = "tracking"):
         self.prompts, self.targets, self.domain, self.processor = prompts, targets, domain, processor
+        self.task = task
         self.threshold, self.every, self.max_new_tokens = threshold, every, max_new_tokens
         self.path = os.path.join(output_dir, LOG_FILE)
         self.stopped_at: int | None = None
@@ -38,9 +39,12 @@ class AccuracyStop(TrainerCallback):
         from data_gen.prompts import DEFAULT_STYLE, build_prompt
         from data_gen.schema import select_prefixes
 
-        images = script_args.modality != "text"
+        task = getattr(script_args, "task", "tracking")
+        images = script_args.modality != "text" or task == "perception"
         rows = load_split(script_args.domain, path=dataset_path, split="validation", images=images,
                           image_size=script_args.image_size)
+        if task == "perception":
+            return cls.for_perception(script_args, rows, processor, output_dir)
         selected = select_prefixes(rows, script_args.num_actions, min(script_args.stop_check_examples, len(rows)))
         prompts = [build_prompt(row, script_args.domain, style=DEFAULT_STYLE, modality=script_args.modality,
                                 image_fraction=script_args.image_fraction) for row in selected]
@@ -48,9 +52,38 @@ class AccuracyStop(TrainerCallback):
                    processor, threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
                    max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir)
 
+    @classmethod
+    def for_perception(cls, script_args, rows, processor, output_dir: str) -> AccuracyStop:
+        """Checks on the validation split's first distinct action images: is each read back as its action?"""
+        from data_gen.prompts import build_perception_prompt
+        from data_gen.schema import truncate_row
+
+        prompts, targets, seen = [], [], set()
+        for index in range(len(rows)):
+            row = truncate_row(rows[index], script_args.num_actions)
+            for action, image in zip(row["actions"], row["image_actions"]):
+                if action not in seen:
+                    seen.add(action)
+                    prompts.append(build_perception_prompt(script_args.domain, image))
+                    targets.append(action)
+            if len(prompts) >= script_args.stop_check_examples:
+                break
+        count = script_args.stop_check_examples
+        return cls(prompts[:count], targets[:count], script_args.domain, processor,
+                   threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
+                   max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir, task="perception")
+
     def accuracy(self, model) -> float:
         from inference.validation import decode_and_score
 
+        if self.task == "perception":
+            from inference.generate import generate_responses
+
+            # the demonstrations answer with the action's text and nothing else: so must the model
+            responses = generate_responses(model, self.processor, self.prompts, max_new_tokens=self.max_new_tokens,
+                                           batch_size=max(1, min(len(self.prompts), 128)), progress=False)
+            hits = [response.strip() == target for response, target in zip(responses, self.targets)]
+            return sum(hits) / len(hits) if hits else 0.0
         return decode_and_score(model, self.processor, self.domain, self.prompts, self.targets,
                                 max_new_tokens=self.max_new_tokens, batch_size=max(1, min(len(self.prompts), 128)),
                                 chunk_size=len(self.prompts))["accuracy"]

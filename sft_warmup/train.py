@@ -61,12 +61,20 @@ def prepare(script_args: ScriptArguments, training_args: SFTConfig, model_args: 
     # Under accelerate launch the main process generates and builds; the others then find complete folders.
     with training_args.main_process_first(desc="preparing the dataset", local=True):
         dataset_path = ensure_dataset(script_args)
-    dataset = build_sft_dataset(
-        script_args.domain, dataset_path=dataset_path, num_actions=script_args.num_actions,
-        num_demonstrations=script_args.num_demonstrations, demo_style=script_args.demo_style,
-        modality=script_args.modality, image_fraction=script_args.image_fraction, image_size=script_args.image_size,
-        min_num_actions=script_args.min_num_actions,
-    )
+    if script_args.task == "perception":
+        from sft_warmup.dataset import build_perception_dataset
+
+        dataset = build_perception_dataset(script_args.domain, dataset_path=dataset_path,
+                                           num_actions=script_args.num_actions,
+                                           num_demonstrations=script_args.num_demonstrations,
+                                           image_size=script_args.image_size)
+    else:
+        dataset = build_sft_dataset(
+            script_args.domain, dataset_path=dataset_path, num_actions=script_args.num_actions,
+            num_demonstrations=script_args.num_demonstrations, demo_style=script_args.demo_style,
+            modality=script_args.modality, image_fraction=script_args.image_fraction,
+            image_size=script_args.image_size, min_num_actions=script_args.min_num_actions,
+        )
     with training_args.main_process_first(desc="preparing the model", local=True):
         model_path = ensure_model(script_args, model_args)
     model_args.model_name_or_path = model_path  # run_info.json records the model actually trained

@@ -8,7 +8,7 @@ from scipy.stats import binomtest
 
 from pipeline.config import ConfigError, validate
 from pipeline.demo import main, run
-from pipeline.stats import mcnemar_exact, paired_outcomes
+from pipeline.stats import mcnemar_exact, paired_outcomes, paired_scores, paired_wilcoxon
 
 
 def tiny_config(out_dir, model_dir) -> dict:
@@ -121,6 +121,51 @@ def test_config_rejects_paths_the_pipeline_owns(tmp_path):
         validate(config)
 
 
+@pytest.mark.parametrize("section,key,value", [
+    ("grpo", "reward_funcs", ["shell_binary"]), ("grpo", "reward_weights", [1.0]), ("grpo", "save_steps", 10),
+    ("grpo", "save_strategy", "no"), ("grpo", "save_total_limit", 2), ("grpo", "save_only_model", False),
+    ("sft", "save_strategy", "steps"), ("sft", "task", "perception"),
+])
+def test_config_refuses_training_keys_the_pipeline_owns(tmp_path, section, key, value):
+    config = tiny_config(tmp_path / "run", tmp_path / "model")
+    config[section][key] = value
+    with pytest.raises(ConfigError, match=rf"^{section}\.{key}: set by the pipeline \(.+\); remove it from the recipe$"):
+        validate(config)
+
+
+def test_grpo_stage_config_honours_optim_and_takes_the_reward_from_the_domain(tmp_path):
+    from pipeline.stages import Paths, grpo_config
+
+    config = validate(tiny_config(tmp_path / "run", tmp_path / "model"))
+    paths = Paths.of(config)
+    stage = grpo_config(config, paths)
+    assert stage["optim"] == "adafactor" and stage["reward_funcs"] == ["shell_binary"]
+    assert stage["save_steps"] == config["grpo"]["max_steps"] and stage["num_generations"] == 8
+    config["grpo"]["optim"] = "adamw_torch"
+    assert grpo_config(config, paths)["optim"] == "adamw_torch"
+    config["domain"] = "chess"
+    chess = grpo_config(validate(config), Paths.of(config))
+    assert chess["reward_funcs"] == ["chess_per_square"] and chess["domain"] == "chess"
+    assert chess["dataset_path"].endswith("data/chess")
+
+
+def test_config_checks_domain_modality_and_image_geometry(tmp_path):
+    config = tiny_config(tmp_path / "run", tmp_path / "model")
+    for key, value, message in (("domain", "minecraft", "domain: chess or shell"),
+                                ("trained_modality", "mixed", "trained_modality: text or image")):
+        bad = json.loads(json.dumps(config))
+        bad[key] = value
+        with pytest.raises(ConfigError, match=message):
+            validate(bad)
+    bad = json.loads(json.dumps(config))
+    del bad["model"]["path"]
+    bad["model"]["image_tokens"] = 10
+    with pytest.raises(ConfigError, match="model.image_tokens / data.image_size: gemma3: 10 image tokens"):
+        validate(bad)
+    bad["model"]["image_tokens"] = 64
+    assert validate(bad)["model"]["image_tokens"] == 64  # 8 x 8 patches of a 112 px image, one token each
+
+
 def test_repo_demo_config_is_valid():
     from pipeline.config import load_config
 
@@ -152,6 +197,34 @@ def test_mcnemar_bad_input():
     assert paired_outcomes({"a": True, "b": False}, {"b": True, "a": True}) == ([True, False], [True, True])
 
 
+def test_wilcoxon_worked_cases():
+    from scipy.stats import wilcoxon
+
+    before = [0.5, 0.5, 0.9, 0.7, 1.0, 0.2]
+    after = [0.75, 0.5, 1.0, 0.6, 1.0, 0.6]
+    result = paired_wilcoxon(before, after)
+    assert (result["improved"], result["worsened"], result["count"]) == (3, 1, 6)
+    assert result["mean_difference"] == pytest.approx(sum(a - b for b, a in zip(before, after)) / 6)
+    # the zeros are dropped: the same p as scipy on the four non-zero differences
+    expected = wilcoxon([0.25, 0.1, -0.1, 0.4], correction=False, method="approx").pvalue
+    assert result["p_value"] == pytest.approx(expected)
+    assert paired_wilcoxon(before, after[::-1][::-1])["p_value"] == result["p_value"]
+    assert paired_wilcoxon([0.3, 0.4], [0.3, 0.4])["p_value"] == 1.0  # no difference at all
+    # 40 boards all better: far below 0.01; all worse: the same two-sided p
+    up = paired_wilcoxon([0.5] * 40, [0.5 + 0.01 * (i + 1) for i in range(40)])
+    down = paired_wilcoxon([0.5 + 0.01 * (i + 1) for i in range(40)], [0.5] * 40)
+    assert up["p_value"] < 1e-6 and up["p_value"] == pytest.approx(down["p_value"])
+    with pytest.raises(ValueError, match="length"):
+        paired_wilcoxon([0.1], [0.1, 0.2])
+
+
+def test_paired_scores_leave_out_unscored_examples():
+    before, after = paired_scores({"a": 0.5, "b": None, "c": 1.0}, {"c": 0.5, "a": 1.0, "b": 0.25})
+    assert (before, after) == ([0.5, 1.0], [1.0, 0.5])
+    with pytest.raises(ValueError, match="different examples"):
+        paired_scores({"a": 0.5}, {"b": 0.5})
+
+
 def test_samples_show_the_examples_grpo_fixed(tmp_path):
     from pipeline.report import write_samples
     from pipeline.stages import Paths
@@ -166,7 +239,7 @@ def test_samples_show_the_examples_grpo_fixed(tmp_path):
                              "scores": {"accuracy": float(ok)}})
                  for i, ok in enumerate(correct.get(stage, [False] * 4))]
         (folder / "shell-text.jsonl").write_text("\n".join(lines) + "\n")
-    text = write_samples(paths, ["text"], 3, "text").read_text()
+    text = write_samples(paths, "shell", ["text"], 3, "text").read_text()
     fixed = text.split("## Fixed by GRPO (text actions)")[1]
     assert "`ex1`" in fixed and "sft answer 1" in fixed and "grpo answer 1" in fixed
     assert "`ex0`" not in fixed and "`ex2`" not in fixed  # right before, or still wrong
@@ -183,3 +256,36 @@ def test_cli_overrides_seed_and_output_dir(tmp_path):
     with pytest.raises(ConfigError, match="seed"):
         load_config(path, {"seed": -1})
     assert main(["--config", str(path), "--seed", "x"]) == 2  # argparse's complaint, as one error line
+
+
+def test_perception_stage_runs_before_the_warm_up(tmp_path, tiny_gemma3_dir):
+    config = tiny_config(tmp_path / "run", tiny_gemma3_dir)
+    config["trained_modality"] = "image"
+    config["perception"] = {"num_demonstrations": 6, "dtype": "float32", "max_steps": 2,
+                            "per_device_train_batch_size": 3, "learning_rate": 1e-3, "logging_steps": 1,
+                            "bf16": False, "use_cpu": True, "report_to": [], "disable_tqdm": True,
+                            "stop_at_accuracy": 1.0, "stop_check_every": 1, "stop_check_examples": 2,
+                            "stop_check_max_new_tokens": 6}
+    messages = []
+    summary = run(validate(config), log=messages.append)
+    running = [m.split(":")[0].split()[-1] for m in messages if m.endswith("running")]
+    assert running == ["data", "model", "eval_base", "perception", "sft", "eval_sft", "grpo", "eval_grpo", "report"]
+    out = tmp_path / "run"
+    perception = yaml.safe_load((out / "stage_configs" / "perception.yaml").read_text())
+    assert perception["task"] == "perception" and perception["modality"] == "image"
+    assert perception["model_name_or_path"] == str(out / "model")
+    sft = yaml.safe_load((out / "stage_configs" / "sft.yaml").read_text())
+    assert sft["task"] == "tracking" and sft["model_name_or_path"] == str(out / "perception")
+    assert (out / "perception" / "config.json").is_file()
+    checks = [json.loads(line) for line in (out / "perception" / "warmup_checks.jsonl").read_text().splitlines()]
+    assert [c["step"] for c in checks] == [1, 2] and all(c["count"] == 2 for c in checks)
+    report = (out / "report.md").read_text()
+    assert "The perception warm-up (one action image -> its action text) ran to the end" in report
+    assert "![perception_validation_accuracy](perception_validation_accuracy.png)" in report
+    assert summary["setting"]["setting"] == "shell-image"
+    # without the section again: the warm-up starts from the base model and reruns, the perception folder unused
+    del config["perception"]
+    messages = []
+    run(validate(config), log=messages.append)
+    running = [m.split(":")[0].split()[-1] for m in messages if m.endswith("running")]
+    assert running == ["sft", "eval_sft", "grpo", "eval_grpo", "report"]
