@@ -128,7 +128,12 @@ class RunData:
         }
 
 
-def select_rows(data: RunData, settings: dict[str, Setting], config: dict) -> dict[tuple, list[tuple[int, dict]]]:
+def select_rows(data: RunData, settings: dict[str, Setting], config: dict) -> dict[tuple, list[dict]]:
+    """The truncated rows per (domain, num_actions), by the official selection rule."""
+    return {key: [row for _, row in pairs] for key, pairs in select_source_rows(data, settings, config).items()}
+
+
+def select_source_rows(data: RunData, settings: dict[str, Setting], config: dict) -> dict[tuple, list[tuple[int, dict]]]:
     """(source row, truncated row) pairs per (domain, num_actions), by the official selection rule."""
     from data_gen.schema import select_prefix_rows
 
@@ -384,7 +389,7 @@ def run(config: dict, *, resume: bool = False, backend=None) -> dict:
     load_stores(stores)
 
     data = RunData(config)
-    selections = select_rows(data, settings, config)
+    selections = select_source_rows(data, settings, config)
     selection = {key: manifest(selections[(s.domain, s.num_actions)]) for key, s in settings.items()}
     few_shot = {}
     for setting in settings.values():
