@@ -38,7 +38,7 @@ def test_the_demo_evaluation_passes_its_own_style_and_length(tmp_path, monkeypat
     seen = {}
     monkeypatch.setattr(runner, "run", lambda config, **kwargs: seen.update(config) or {"baselines": {}})
     config = {"evaluation": {"modalities": ["text"], "limit": 3, "batch_size": 2, "max_new_tokens": 77},
-              "data": {"num_actions": 10}}
+              "data": {"num_actions": 10}, "domain": "shell", "trained_modality": "text"}
     stages.evaluate(config, stages.Paths(tmp_path), tmp_path / "model", "base")
     assert seen["max_new_tokens"] == 77
     assert {(s["style"], s["max_new_tokens"]) for s in seen["settings"].values()} == {("chain-of-thought", 77)}
