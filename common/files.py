@@ -32,3 +32,35 @@ def write_json(path: str | os.PathLike, value, *, indent: int | None = 2) -> Pat
 def write_jsonl(path: str | os.PathLike, records) -> Path:
     """One JSON object per line, atomically (for rewriting a log; appending stays the caller's)."""
     return write_atomic(path, "".join(json.dumps(record, ensure_ascii=False) + "\n" for record in records))
+
+
+class CorruptFileError(ValueError):
+    """A JSONL log that is unreadable somewhere other than its last line."""
+
+
+def read_jsonl(path: str | os.PathLike, is_record=None, what: str = "record") -> tuple[list, bool]:
+    """The records of a JSONL file in order, and whether its last line was cut short (a crash mid-write).
+
+    A last line that is not valid JSON, or that lacks its newline, is a cut write and is left out; an unreadable
+    line anywhere else, or a line `is_record(value)` rejects, raises CorruptFileError naming the line. A missing
+    file has no records.
+    """
+    path = Path(path)
+    if not path.exists():
+        return [], False
+    lines = path.read_bytes().split(b"\n")
+    complete, tail = lines[:-1], lines[-1]  # tail is b"" when the file ends with a newline
+    records = []
+    for number, line in enumerate(complete, start=1):
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            if number == len(complete) and not tail.strip():
+                return records, True
+            raise CorruptFileError(f"{path}: line {number} is not valid JSON (corrupt file; fix or delete it)") from None
+        if is_record is not None and not is_record(record):
+            raise CorruptFileError(f"{path}: line {number} is not a {what} (corrupt file; fix or delete it)")
+        records.append(record)
+    return records, bool(tail.strip())

@@ -10,8 +10,7 @@ demo_style: transcribe-then-track
 # Shared with the tiny GRPO configs (same folder, same generation settings): generated once.
 dataset_path: data/chess_tiny
 generate_data_if_missing: true
-generate_train_rows: 230
-generate_eval_rows: 50
+generate_data_counts: [230, 50, 50]   # train, validation, test rows
 image_size: 112
 tiny_model_family: gemma3
 tiny_model_size: test

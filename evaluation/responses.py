@@ -6,39 +6,29 @@ import json
 import os
 from pathlib import Path
 
-from common.files import write_atomic
+from common.files import CorruptFileError, read_jsonl, write_atomic
 
 
 class ResponseFileError(ValueError):
     """A responses file is corrupt somewhere other than its last line."""
 
 
+def is_response_record(value) -> bool:
+    index = value.get("index") if isinstance(value, dict) else None
+    return isinstance(index, int) and not isinstance(index, bool) and index >= 0 and "example_id" in value
+
+
 def read_records(path: Path) -> tuple[list[dict], bool]:
     """Records in file order and whether the last line was truncated (a crash mid-write).
 
     A last line that is not valid JSON, or that lacks its newline, is a truncated write and is dropped.
-    Any other unreadable line raises ResponseFileError.
+    Any other unreadable line, or a line that is not a response record (an example_id and a whole-number index),
+    raises ResponseFileError.
     """
-    path = Path(path)
-    if not path.exists():
-        return [], False
-    data = path.read_bytes()
-    lines = data.split(b"\n")
-    complete, tail = lines[:-1], lines[-1]  # tail is b"" when the file ends with a newline
-    records = []
-    for number, line in enumerate(complete, start=1):
-        if not line.strip():
-            continue
-        try:
-            record = json.loads(line)
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            if number == len(complete) and not tail:
-                return records, True
-            raise ResponseFileError(f"{path}: line {number} is not valid JSON (corrupt file; fix or delete it)") from None
-        if not isinstance(record, dict) or "index" not in record or "example_id" not in record:
-            raise ResponseFileError(f"{path}: line {number} is not a response record (corrupt file; fix or delete it)")
-        records.append(record)
-    return records, bool(tail.strip())
+    try:
+        return read_jsonl(path, is_response_record, "response record (with an example_id and a whole-number index)")
+    except CorruptFileError as error:
+        raise ResponseFileError(str(error)) from None
 
 
 def latest_by_index(records: list[dict]) -> dict[int, dict]:

@@ -50,12 +50,10 @@ class CrossModalEvalCallback(TrainerCallback):
     def on_train_begin(self, args, state, control, **kwargs):
         if state.is_world_process_zero:
             os.makedirs(self.output_dir, exist_ok=True)
-            lines = read_eval_lines(self.path)
-            # A resumed run re-trains the steps after its checkpoint: their old lines are dropped.
-            kept = [line for line in lines if line["step"] <= state.global_step]
-            if len(kept) != len(lines) or (os.path.exists(self.path) and self._has_torn_line()):
-                write_jsonl(self.path, kept)
-            self._done = {(line["step"], self._line_key(line)) for line in kept}
+            if state.global_step == 0:  # a new run starts a new log: no earlier run's rows are ever its own
+                write_jsonl(self.path, [])
+            # A resumed run finds the rows up to its checkpoint (training.output_dir trims the later ones).
+            self._done = {(line["step"], self._line_key(line)) for line in read_eval_lines(self.path)}
         if state.global_step == 0 and self.eval_on_start:
             reason = self._start_skip_reason()
             if reason:
@@ -75,10 +73,6 @@ class CrossModalEvalCallback(TrainerCallback):
             write_cross_modal_report(self.output_dir, self.domain, trained_modality=self.trained_modality)
 
     # -- evaluation ---------------------------------------------------------------------------------------
-    def _has_torn_line(self) -> bool:
-        with open(self.path) as handle:
-            return any(raw.strip() and not _parses(raw) for raw in handle)
-
     @staticmethod
     def _line_key(line: dict) -> str:
         return modality_key(line["modality"], line.get("image_fraction"))
@@ -166,10 +160,3 @@ def eval_line(step: int, domain: str, modality: str, image_fraction: float | Non
     line.update(figures)
     return line
 
-
-def _parses(raw: str) -> bool:
-    try:
-        json.loads(raw)
-        return True
-    except json.JSONDecodeError:
-        return False

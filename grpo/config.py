@@ -5,18 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from common.constants import DOMAINS, MODALITIES
+from training.args import ConfigError, TrainingScriptArguments
 
-
-class ConfigError(ValueError):
-    """A bad setting, reported as one line `error: <field>: <why>`."""
-
-    def __init__(self, field_name: str, message: str):
-        super().__init__(f"{field_name}: {message}")
-        self.field_name = field_name
+__all__ = ["ConfigError", "ScriptArguments", "modality_key", "validate_script_args"]
 
 
 @dataclass
-class ScriptArguments:
+class ScriptArguments(TrainingScriptArguments):
     """Project settings next to TRL's GRPOConfig and ModelConfig (trust_remote_code is GRPOConfig's own)."""
 
     domain: str = field(default="shell", metadata={"help": "chess or shell."})
@@ -70,26 +65,8 @@ class ScriptArguments:
         default=4, metadata={"help": "Completions per logging step appended to samples.jsonl (0: none)."}
     )
 
-    # Tiny offline configs: build what is missing instead of failing
-    tiny_model_family: str | None = field(
-        default=None, metadata={"help": "Build models.tiny of this family at model_name_or_path when absent."}
-    )
-    tiny_model_size: str = field(default="test", metadata={"help": "models.tiny size (test|demo)."})
-    tiny_model_dir: str | None = field(
-        default=None,
-        metadata={"help": "With tiny_model_family: when model_name_or_path holds no model, start from the tiny "
-                          "model in this folder (built when absent) instead of building it at model_name_or_path."},
-    )
-    generate_data_if_missing: bool = field(
-        default=False, metadata={"help": "Run python -m data_gen into dataset_path when it is absent."}
-    )
-    generate_data_counts: list[int] = field(
-        default_factory=lambda: [64, 16, 16],
-        metadata={"help": "Train, validation, test sizes of a generated dataset."},
-    )
-    generate_num_actions: int | None = field(
-        default=None, metadata={"help": "Actions per generated trajectory (default num_actions; may be more)."}
-    )
+    def default_generate_counts(self) -> list[int]:
+        return [64, 16, 16]
 
 
 def validate_script_args(script_args: ScriptArguments, training_args, model_args) -> None:
@@ -143,25 +120,14 @@ def validate_script_args(script_args: ScriptArguments, training_args, model_args
         raise ConfigError(
             "reward_weights", f"{len(weights)} weights for {len(script_args.reward_funcs)} reward_funcs"
         )
-    if model_args.model_name_or_path is None:
-        raise ConfigError("model_name_or_path", "a starting model is required")
+    script_args.validate_shared(model_args)
     if script_args.generate_data_if_missing and script_args.dataset_path is None:
         raise ConfigError("dataset_path", "generate_data_if_missing needs a dataset_path to write to")
-    if len(script_args.generate_data_counts) != 3:
-        raise ConfigError("generate_data_counts", "give three sizes: train validation test")
-    if script_args.generate_num_actions is not None and script_args.generate_num_actions < script_args.num_actions:
-        raise ConfigError("generate_num_actions", f"{script_args.generate_num_actions} is fewer than num_actions "
-                                                  f"({script_args.num_actions})")
     if training_args.use_vllm:
         import importlib.util
 
         if importlib.util.find_spec("vllm") is None:
             raise ConfigError("use_vllm", "vLLM is not installed (pip install -e '.[vllm]')")
-    if model_args.load_in_4bit or model_args.load_in_8bit:
-        import importlib.util
-
-        if importlib.util.find_spec("bitsandbytes") is None:
-            raise ConfigError("load_in_4bit", "bitsandbytes is not installed (pip install -e '.[quant]')")
     group_total = training_args.generation_batch_size
     if group_total % training_args.num_generations:
         raise ConfigError(

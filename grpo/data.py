@@ -7,10 +7,6 @@ memory at once.
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-
 import datasets
 
 from grpo.config import ConfigError
@@ -18,27 +14,6 @@ from grpo.config import ConfigError
 
 def needs_images(modality: str) -> bool:
     return modality in ("image", "mixed")
-
-
-def generate_dataset_if_missing(script_args) -> None:
-    """Write a small dataset with `python -m data_gen` when `dataset_path` does not exist yet."""
-    path = script_args.dataset_path
-    if path is None or os.path.exists(path) or not script_args.generate_data_if_missing:
-        return
-    train, validation, test = script_args.generate_data_counts
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    command = [
-        sys.executable, "-m", "data_gen", "--domain", script_args.domain, "--out", path,
-        "--train", str(train), "--validation", str(validation), "--test", str(test),
-        "--num-actions", str(script_args.generate_num_actions or script_args.num_actions),
-        "--seed", "0", "--images", "lazy",
-    ]
-    if script_args.image_size is not None:
-        command += ["--image-size", str(script_args.image_size)]
-    result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode != 0:
-        last = (result.stderr.strip().splitlines() or ["failed"])[-1]
-        raise ConfigError("dataset_path", f"generating a dataset into {path} failed: {last}")
 
 
 def _load(script_args, split: str, images: bool) -> datasets.Dataset:

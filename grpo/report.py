@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import json
 import os
 
+from common.files import read_jsonl
 from grpo.config import modality_key
 
 EVAL_LOG_NAME = "cross_modal_eval.jsonl"
@@ -13,16 +13,10 @@ PLOT_NAME = "cross_modal_eval.png"
 
 
 def read_eval_lines(path: str) -> list[dict]:
-    """Complete JSON lines of an evaluation log (a line cut short by a kill is dropped)."""
-    lines = []
-    if os.path.exists(path):
-        with open(path) as handle:
-            for raw in handle:
-                try:
-                    lines.append(json.loads(raw))
-                except json.JSONDecodeError:
-                    continue
-    return lines
+    """The lines of an evaluation log. A last line cut short by a kill is left out; an unreadable line anywhere
+    else raises common.files.CorruptFileError naming it, as the evaluation's response files do."""
+    return read_jsonl(path, lambda line: isinstance(line, dict) and isinstance(line.get("step"), int),
+                      "cross-modal evaluation line")[0]
 
 
 def _cell(line: dict | None) -> str:

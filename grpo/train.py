@@ -13,77 +13,29 @@ import sys
 if __package__ in (None, ""):  # run as a script: make the project importable without installing it
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from grpo.config import ConfigError  # noqa: E402
+from trl import GRPOConfig, ModelConfig  # noqa: E402
+
+from common.cli import report_error  # noqa: E402
+from grpo.config import ScriptArguments  # noqa: E402
+from grpo.report import EVAL_LOG_NAME  # noqa: E402
 
 logger = logging.getLogger("grpo.train")
+SAMPLES_NAME = "samples.jsonl"
+# The step logs of a run, and whether a line of step s is written before checkpoint-s is saved (training.output_dir)
+STEP_LOGS = {EVAL_LOG_NAME: True, SAMPLES_NAME: False}
 
 
-def fail(message: str) -> None:
-    print(f"error: {message}", file=sys.stderr)
-    sys.exit(2)
-
-
-def parse_args(argv: list[str] | None = None):
+def parse_args(argv: list[str] | None = None) -> tuple[ScriptArguments, GRPOConfig, ModelConfig]:
     """(ScriptArguments, GRPOConfig, ModelConfig) from --config YAML and command-line overrides."""
-    from trl import GRPOConfig, ModelConfig, TrlParser
+    from training.args import parse_args as parse
 
-    from grpo.config import ScriptArguments
-
-    parser = TrlParser((ScriptArguments, GRPOConfig, ModelConfig))
-    parser.error = fail  # argparse's own errors (bad values) as one line, not the usage of ~300 fields
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if "--config" in argv:
-        config_path = argv[argv.index("--config") + 1] if argv.index("--config") + 1 < len(argv) else None
-        if config_path is None or not os.path.isfile(config_path):
-            fail(f"config: no such file {config_path}")
-    try:
-        script_args, training_args, model_args, from_config, from_cli = parser.parse_args_and_config(
-            argv, return_remaining_strings=True, separate_remaining_strings=True
-        )
-    except ValueError as error:  # GRPOConfig.__post_init__ checks (batch divisibility, ...)
-        fail(str(error).strip().splitlines()[0])
-    if from_config:
-        fail(f"unknown key {from_config[0].lstrip('-')!r} in {argv[argv.index('--config') + 1]}")
-    if from_cli:
-        fail(f"unknown argument {from_cli[0]!r}")
-    return script_args, training_args, model_args
+    return parse((ScriptArguments, GRPOConfig, ModelConfig), argv)
 
 
 def resolved_config(script_args, training_args, model_args) -> dict:
     from dataclasses import asdict
 
     return {"script": asdict(script_args), "training": training_args.to_dict(), "model": asdict(model_args)}
-
-
-def prepare_inputs(script_args, training_args, model_args) -> None:
-    """Build the tiny model and the small dataset of the tiny configs when they are absent (main process first)."""
-    from grpo.data import generate_dataset_if_missing
-
-    with training_args.main_process_first(desc="preparing the model and dataset", local=True):
-        start_from_tiny_model_if_missing(script_args, training_args, model_args)
-        generate_dataset_if_missing(script_args)
-
-
-def start_from_tiny_model_if_missing(script_args, training_args, model_args) -> None:
-    """With tiny_model_family: when model_name_or_path holds no model (say, no SFT warm-up has been run), build
-    the tiny model (in tiny_model_dir, or at model_name_or_path itself) and train that instead."""
-    wanted = model_args.model_name_or_path
-    if not script_args.tiny_model_family or os.path.isfile(os.path.join(wanted, "config.json")):
-        return
-    from models.tiny import build_tiny_model
-
-    folder = script_args.tiny_model_dir or wanted
-    if folder == wanted and os.path.exists(wanted):
-        return  # never replace a folder that is not ours; loading it says what is wrong
-    try:
-        build_tiny_model(folder, family=script_args.tiny_model_family, size=script_args.tiny_model_size,
-                         seed=training_args.seed)  # reuses a complete folder
-    except ValueError as error:  # the folder holds another family or size
-        raise ConfigError("tiny_model_dir" if script_args.tiny_model_dir else "model_name_or_path", str(error))
-    if folder != wanted:
-        logger.warning("no model in %s: starting from the tiny %s model in %s", wanted,
-                       script_args.tiny_model_family, folder)
-    model_args.model_name_or_path = str(folder)
 
 
 def load_policy(model_args, training_args):
@@ -119,7 +71,7 @@ def build_reward_funcs(script_args, training_args):
     from rewards import REWARDS
 
     funcs = [REWARDS[name] for name in script_args.reward_funcs]
-    samples_path = os.path.join(training_args.output_dir, "samples.jsonl")
+    samples_path = os.path.join(training_args.output_dir, SAMPLES_NAME)
     # The first reward carries the diagnostics so that they are recorded once per generation.
     funcs[0] = with_diagnostics(funcs[0], script_args.domain, samples_path, script_args.num_samples_to_save,
                                 PartialState().is_main_process)
@@ -178,32 +130,49 @@ def save_final(trainer, output_dir: str) -> None:
     trainer.accelerator.wait_for_everyone()
 
 
-def main(argv: list[str] | None = None) -> None:
-    from grpo.checkpoints import remove_incomplete_checkpoints, resolve_resume
+def prepare(script_args, training_args, model_args):
+    """Checks, the model, the data and the output folder: (trainer, train_dataset, checkpoint to resume from).
+    Every input problem raises a one-line error here, before the output folder is touched."""
     from grpo.config import validate_script_args
-    from models.errors import ModelNotAvailableError
+    from training.inputs import prepare_inputs
+    from training.output_dir import plan_output_dir
 
-    script_args, training_args, model_args = parse_args(argv)
-    logging.basicConfig(level=logging.INFO if training_args.should_log else logging.WARNING,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    try:
-        validate_script_args(script_args, training_args, model_args)
-        resume = resolve_resume(training_args.resume_from_checkpoint, training_args.output_dir)
-        if training_args.resume_from_checkpoint not in (None, False) and resume is None:
-            logger.info("no complete checkpoint in %s: starting from scratch", training_args.output_dir)
-        prepare_inputs(script_args, training_args, model_args)
-        trainer, train_dataset = build_trainer(script_args, training_args, model_args)
-    except (ConfigError, ModelNotAvailableError) as error:
-        fail(str(error))
+    validate_script_args(script_args, training_args, model_args)
+    plan = plan_output_dir(training_args.output_dir, training_args.resume_from_checkpoint,
+                           script_args.overwrite_output_dir)
+    prepare_inputs(script_args, training_args, model_args)
+    trainer, train_dataset = build_trainer(script_args, training_args, model_args)
+    return trainer, train_dataset, plan.apply(STEP_LOGS)
+
+
+def train(script_args, training_args, model_args, prepared=None) -> str:
+    """Run GRPO and save the final model; returns output_dir."""
+    from training.checkpoints import load_resumed_weights
+
+    trainer, train_dataset, resume = prepared or prepare(script_args, training_args, model_args)
     if trainer.accelerator.is_main_process:
-        for path in remove_incomplete_checkpoints(training_args.output_dir):
-            logger.warning("removed %s: a checkpoint cut short (no trainer_state.json)", path)
         write_provenance(training_args.output_dir,
                          resolved_config(script_args, training_args, model_args), train_dataset)
     trainer.accelerator.wait_for_everyone()
+    load_resumed_weights(trainer, resume)
     trainer.train(resume_from_checkpoint=resume)
     save_final(trainer, training_args.output_dir)
+    return training_args.output_dir
+
+
+def main(argv: list[str] | None = None) -> int:
+    from training.args import input_errors
+
+    try:
+        script_args, training_args, model_args = parse_args(argv)
+        logging.basicConfig(level=logging.INFO if training_args.should_log else logging.WARNING,
+                            format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+        prepared = prepare(script_args, training_args, model_args)
+    except input_errors() as error:
+        return report_error(error)
+    train(script_args, training_args, model_args, prepared)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -152,11 +152,8 @@ def train_grpo(config: dict, paths: Paths) -> None:
 
     _clear(paths.grpo)
     path = _write_stage_config(paths, "grpo", grpo_config(config, paths))
-    try:
-        train.main(["--config", str(path)])
-    except SystemExit as exit_:
-        if exit_.code not in (0, None):
-            raise StageError(f"GRPO failed (config {path})") from None
+    if train.main(["--config", str(path)]) != 0:
+        raise StageError(f"GRPO failed (config {path})")
 
 
 def trainer_log(run_dir: Path) -> list[dict]:

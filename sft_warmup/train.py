@@ -12,135 +12,142 @@ from __future__ import annotations
 
 import os
 import sys
-from pathlib import Path
 
 if __package__ in (None, ""):  # run as a script: make the project importable without installing it
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import torch  # noqa: E402
-from trl import ModelConfig, SFTConfig, SFTTrainer, TrlParser  # noqa: E402
+from trl import ModelConfig, SFTConfig  # noqa: E402
 
-from models.lora import lora_config_from_args, save_final_model  # noqa: E402
+from common.cli import UsageError, one_line, report_error  # noqa: E402
 from sft_warmup.config import ScriptArguments  # noqa: E402
-from sft_warmup.dataset import build_sft_dataset  # noqa: E402
+from sft_warmup.early_stop import LOG_FILE as CHECKS_NAME  # noqa: E402
+
+# The step logs of a run, and whether a line of step s is written before checkpoint-s is saved (training.output_dir)
+STEP_LOGS = {CHECKS_NAME: True}
 
 
-def ensure_dataset(script_args: ScriptArguments) -> str | None:
-    """The dataset folder to read (generated first when asked and absent); None for the official data."""
-    if script_args.official:
-        return None
-    path = Path(script_args.dataset_path)
-    if not path.exists() and script_args.generate_data_if_missing:
-        from data_gen.generate import generate_dataset
+def parse_args(argv: list[str] | None = None) -> tuple[ScriptArguments, SFTConfig, ModelConfig]:
+    """(ScriptArguments, SFTConfig, ModelConfig) from --config YAML and command-line overrides."""
+    from training.args import parse_args as parse
 
-        path.parent.mkdir(parents=True, exist_ok=True)
-        size = script_args.image_size or 448
-        generate_dataset(script_args.domain, path, train=script_args.train_rows_to_generate,
-                         validation=script_args.generate_eval_rows, test=script_args.generate_eval_rows,
-                         num_actions=script_args.num_actions, seed=script_args.generate_seed, images="lazy",
-                         image_size=size)
-    return str(path)
+    return parse((ScriptArguments, SFTConfig, ModelConfig), argv)
 
 
-def ensure_model(script_args: ScriptArguments, model_args: ModelConfig) -> str:
-    """model_name_or_path, or a tiny model built (once) when it is not set."""
-    if model_args.model_name_or_path:
-        return model_args.model_name_or_path
-    from models.tiny import build_tiny_model
+def resolved_config(script_args, training_args, model_args) -> dict:
+    from dataclasses import asdict
 
-    family, size = script_args.tiny_model_family, script_args.tiny_model_size
-    folder = script_args.tiny_model_dir or f"runs/tiny_models/{family}_{size}"
-    return str(build_tiny_model(folder, family=family, size=size))
+    return {"script": asdict(script_args), "training": training_args.to_dict(), "model": asdict(model_args)}
 
 
-def prepare(script_args: ScriptArguments, training_args: SFTConfig, model_args: ModelConfig):
-    """The SFT dataset and the (model, processor) to train; input problems raise one-line errors here."""
+def load_model(model_args, training_args):
     from models.loading import load_model_and_processor, prepare_for_training
 
-    script_args.validate()
-    # Under accelerate launch the main process generates and builds; the others then find complete folders.
-    with training_args.main_process_first(desc="preparing the dataset", local=True):
-        dataset_path = ensure_dataset(script_args)
-    if script_args.task == "perception":
-        from sft_warmup.dataset import build_perception_dataset
-
-        dataset = build_perception_dataset(script_args.domain, dataset_path=dataset_path,
-                                           num_actions=script_args.num_actions,
-                                           num_demonstrations=script_args.num_demonstrations,
-                                           image_size=script_args.image_size)
-    else:
-        dataset = build_sft_dataset(
-            script_args.domain, dataset_path=dataset_path, num_actions=script_args.num_actions,
-            num_demonstrations=script_args.num_demonstrations, demo_style=script_args.demo_style,
-            modality=script_args.modality, image_fraction=script_args.image_fraction,
-            image_size=script_args.image_size, min_num_actions=script_args.min_num_actions,
-        )
-    with training_args.main_process_first(desc="preparing the model", local=True):
-        model_path = ensure_model(script_args, model_args)
-    model_args.model_name_or_path = model_path  # run_info.json records the model actually trained
     revision = None if model_args.model_revision == "main" else model_args.model_revision
     model, processor = load_model_and_processor(
-        model_path, dtype=model_args.dtype or "auto",
+        model_args.model_name_or_path, dtype=model_args.dtype or "auto",
         attn_implementation=model_args.attn_implementation, trust_remote_code=training_args.trust_remote_code,
         load_in_4bit=model_args.load_in_4bit, revision=revision,
     )
     if model_args.load_in_4bit:
         model = prepare_for_training(model, gradient_checkpointing=training_args.gradient_checkpointing)
-    return dataset, model, processor
+    return model, processor
 
 
-def train(script_args: ScriptArguments, training_args: SFTConfig, model_args: ModelConfig, prepared=None) -> str:
-    """Run SFT and save the final model; returns output_dir."""
-    if not torch.cuda.is_available() and (training_args.bf16 or training_args.fp16):
-        training_args.bf16 = training_args.fp16 = False  # mixed precision is a GPU setting here
-    dataset, model, processor = prepared or prepare(script_args, training_args, model_args)
-    if training_args.process_index == 0:
-        from dataclasses import asdict
+def build_dataset(script_args, dataset_path: str | None):
+    from sft_warmup.dataset import build_perception_dataset, build_sft_dataset
 
-        from common.run_info import write_run_info
+    try:
+        if script_args.task == "perception":
+            return build_perception_dataset(script_args.domain, dataset_path=dataset_path,
+                                            num_actions=script_args.num_actions,
+                                            num_demonstrations=script_args.num_demonstrations,
+                                            image_size=script_args.image_size)
+        return build_sft_dataset(
+            script_args.domain, dataset_path=dataset_path, num_actions=script_args.num_actions,
+            num_demonstrations=script_args.num_demonstrations, demo_style=script_args.demo_style,
+            modality=script_args.modality, image_fraction=script_args.image_fraction,
+            image_size=script_args.image_size, min_num_actions=script_args.min_num_actions,
+        )
+    except UsageError:
+        raise
+    except ValueError as error:  # too few rows, a row that cannot be demonstrated, a loader's complaint
+        raise UsageError(f"cannot build demonstrations from {dataset_path or 'the official data'}: "
+                         f"{one_line(error)}") from None
 
-        config = {"script": asdict(script_args), "training": training_args.to_dict(), "model": asdict(model_args)}
-        write_run_info(training_args.output_dir, config, dataset=dataset)  # what produced the warmed-up model
+
+def build_trainer(script_args, training_args, model_args, dataset_path: str | None):
+    """Everything up to `trainer.train()`: returns (trainer, train_dataset)."""
+    from trl import SFTTrainer
+
+    from models.lora import lora_config_from_args
+
+    dataset = build_dataset(script_args, dataset_path)
+    model, processor = load_model(model_args, training_args)
     trainer = SFTTrainer(model=model, args=training_args, train_dataset=dataset, processing_class=processor,
                          peft_config=lora_config_from_args(model_args))
     if script_args.stop_at_accuracy is not None:
         from sft_warmup.early_stop import AccuracyStop
 
-        dataset_path = None if script_args.official else script_args.dataset_path
         stop = AccuracyStop.from_script_args(script_args, processor, dataset_path, training_args.output_dir)
         trainer.add_callback(stop.bind(trainer))
-    trainer.train()
-    save_final_model(trainer, processor, training_args.output_dir)
+    return trainer, dataset
+
+
+def restore_token_count(trainer, checkpoint: str | None) -> None:
+    """TRL's SFTTrainer keeps the token count it logs as `num_tokens` outside the trainer state, so a resumed run
+    would count from 0 again: it goes on from the last count the checkpoint logged."""
+    import json
+
+    if checkpoint is None or not hasattr(trainer, "_total_train_tokens"):
+        return
+    with open(os.path.join(checkpoint, "trainer_state.json")) as handle:
+        counts = [entry["num_tokens"] for entry in json.load(handle)["log_history"] if "num_tokens" in entry]
+    if counts:
+        trainer._total_train_tokens = counts[-1]
+
+
+def prepare(script_args, training_args, model_args):
+    """Checks, the model, the data and the output folder: (trainer, train_dataset, checkpoint to resume from).
+    Every input problem raises a one-line error here, before the output folder is touched."""
+    from training.inputs import prepare_inputs
+    from training.output_dir import plan_output_dir
+
+    script_args.validate()
+    script_args.validate_shared(model_args)
+    plan = plan_output_dir(training_args.output_dir, training_args.resume_from_checkpoint,
+                           script_args.overwrite_output_dir)
+    dataset_path = prepare_inputs(script_args, training_args, model_args)
+    trainer, dataset = build_trainer(script_args, training_args, model_args, dataset_path)
+    return trainer, dataset, plan.apply(STEP_LOGS)
+
+
+def train(script_args, training_args, model_args, prepared=None) -> str:
+    """Run SFT and save the final model; returns output_dir."""
+    from common.run_info import write_run_info
+    from models.lora import save_final_model
+    from training.checkpoints import load_resumed_weights
+
+    trainer, dataset, resume = prepared or prepare(script_args, training_args, model_args)
+    if trainer.is_world_process_zero():  # what produced the warmed-up model
+        write_run_info(training_args.output_dir, resolved_config(script_args, training_args, model_args),
+                       dataset=dataset)
+    load_resumed_weights(trainer, resume)
+    restore_token_count(trainer, resume)
+    trainer.train(resume_from_checkpoint=resume)
+    save_final_model(trainer, trainer.processing_class, training_args.output_dir)
     if trainer.is_world_process_zero():  # the loss curve, also when no checkpoint was written or training stopped early
         trainer.state.save_to_json(os.path.join(training_args.output_dir, "trainer_state.json"))
     return training_args.output_dir
 
 
-def _raise(message: str):
-    raise ValueError(message)
-
-
-def parse_args(argv: list[str] | None = None) -> tuple[ScriptArguments, SFTConfig, ModelConfig]:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not torch.cuda.is_available():
-        argv += ["--bf16", "false"]  # SFTConfig refuses bf16 without a GPU; the last value given wins
-    parser = TrlParser((ScriptArguments, SFTConfig, ModelConfig))
-    parser.error = _raise  # argparse's own errors (bad values) as one line, not the usage of ~300 fields
-    script_args, training_args, model_args = parser.parse_args_and_config(argv)
-    script_args.validate()
-    return script_args, training_args, model_args
-
-
 def main(argv: list[str] | None = None) -> int:
-    from data_gen.errors import DataGenError
-    from models.errors import ModelNotAvailableError
+    from training.args import input_errors
 
     try:
         script_args, training_args, model_args = parse_args(argv)
         prepared = prepare(script_args, training_args, model_args)
-    except (DataGenError, ModelNotAvailableError, ValueError, OSError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+    except input_errors() as error:
+        return report_error(error)
     train(script_args, training_args, model_args, prepared)
     return 0
 

@@ -12,9 +12,7 @@ TINY = os.path.join(os.path.dirname(__file__), "..", "configs", "grpo_shell_text
 
 
 def _fails(capsys, *argv):
-    with pytest.raises(SystemExit) as exit_info:
-        train.main(list(argv))
-    assert exit_info.value.code == 2
+    assert train.main(list(argv)) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ")
     return lines[0]
@@ -165,38 +163,38 @@ def _sft_and_grpo(domain, modality):
     from sft_warmup.train import parse_args as parse_sft
 
     config_dir = os.path.dirname(TINY)
-    sft, _, sft_model = parse_sft(["--config", os.path.join(config_dir, f"sft_{domain}_{modality}_tiny.yaml")])
+    sft, sft_training, sft_model = parse_sft(
+        ["--config", os.path.join(config_dir, f"sft_{domain}_{modality}_tiny.yaml")])
     grpo, grpo_training, grpo_model = train.parse_args(
         ["--config", os.path.join(config_dir, f"grpo_{domain}_{modality}_tiny.yaml")])
-    return sft, sft_model, grpo, grpo_training, grpo_model
+    return sft, sft_training, sft_model, grpo, grpo_training, grpo_model
 
 
 @pytest.mark.parametrize("domain", ["chess", "shell"])
 @pytest.mark.parametrize("modality", ["text", "image"])
 def test_tiny_sft_and_grpo_configs_share_data_and_model(domain, modality):
-    sft, sft_model, grpo, grpo_training, grpo_model = _sft_and_grpo(domain, modality)
+    sft, sft_training, sft_model, grpo, grpo_training, grpo_model = _sft_and_grpo(domain, modality)
     assert grpo.dataset_path == sft.dataset_path == f"data/{domain}_tiny"
     assert grpo.generate_data_if_missing and sft.generate_data_if_missing
-    assert grpo.generate_data_counts == [sft.train_rows_to_generate, sft.generate_eval_rows, sft.generate_eval_rows]
-    assert (grpo.generate_num_actions, grpo.image_size) == (sft.num_actions, sft.image_size)
-    assert sft.generate_seed == 0  # grpo.data generates with seed 0
+    assert grpo.generate_counts == sft.generate_counts and grpo.generate_seed == sft.generate_seed
+    assert (grpo.generate_num_actions or grpo.num_actions, grpo.image_size) == (
+        sft.generate_num_actions or sft.num_actions, sft.image_size)
     assert sft_model.model_name_or_path is None  # the SFT tiny configs build the tiny model ...
     assert grpo.tiny_model_dir == sft.tiny_model_dir == "runs/tiny_models/gemma3_test"  # ... where GRPO looks
     assert (grpo.tiny_model_family, grpo.tiny_model_size) == (sft.tiny_model_family, sft.tiny_model_size)
-    assert grpo_training.seed == 0  # the tiny model's seed, as models.tiny's default used by the SFT stage
+    assert grpo_training.seed == sft_training.seed  # the seed either stage builds the shared tiny model with
     # GRPO starts from the SFT warm-up's output when it is there
     assert grpo_model.model_name_or_path == f"runs/sft_{domain}_{modality}_tiny"
 
 
 def test_sft_and_grpo_generate_the_same_shared_dataset(tmp_path):
     """Whichever stage runs first, the shared folder holds the same data."""
-    from grpo.data import generate_dataset_if_missing
-    from sft_warmup.train import ensure_dataset
+    from training.inputs import ensure_dataset
 
-    sft, _, grpo, _, _ = _sft_and_grpo("shell", "text")
+    sft, _, _, grpo, _, _ = _sft_and_grpo("shell", "text")
     sft.dataset_path, grpo.dataset_path = str(tmp_path / "by_sft"), str(tmp_path / "by_grpo")
     ensure_dataset(sft)
-    generate_dataset_if_missing(grpo)
+    ensure_dataset(grpo)
     hashes = [json.loads((tmp_path / name / "data_gen.json").read_text())["content_hash"]
               for name in ("by_sft", "by_grpo")]
     assert hashes[0] == hashes[1]

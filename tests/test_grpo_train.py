@@ -122,12 +122,22 @@ def test_two_processes_under_accelerate(tmp_path, tiny_gemma3_dir, shell_dataset
     assert (out / "model.safetensors").is_file()
 
 
-def test_killed_image_run_resumes_to_the_same_step(tmp_path, tiny_gemma3_dir, shell_dataset_dir):
-    out = tmp_path / "run"
-    args = [sys.executable, TRAIN, "--config", _config("shell", "image"), "--output_dir", str(out),
-            "--model_name_or_path", str(tiny_gemma3_dir), "--dataset_path", str(shell_dataset_dir),
-            "--max_steps", "3", "--save_steps", "1", "--save_total_limit", "5", *FAST]
-    process = subprocess.Popen(args, cwd=ROOT, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def _log_history(out):
+    """The trainer's log of the final checkpoint, without the wall-clock figures."""
+    state = json.loads(sorted(out.glob("checkpoint-*/trainer_state.json"),
+                              key=lambda p: int(p.parent.name.split("-")[1]))[-1].read_text())
+    return [{k: v for k, v in entry.items() if not k.endswith("time") and "runtime" not in k and "per_second" not in k}
+            for entry in state["log_history"]]
+
+
+def test_killed_image_run_resumes_to_what_an_uninterrupted_run_gives(tmp_path, tiny_gemma3_dir, shell_dataset_dir):
+    def args(out):
+        return [sys.executable, TRAIN, "--config", _config("shell", "image"), "--output_dir", str(out),
+                "--model_name_or_path", str(tiny_gemma3_dir), "--dataset_path", str(shell_dataset_dir),
+                "--max_steps", "3", "--save_steps", "1", "--save_total_limit", "5", *FAST]
+
+    out, whole = tmp_path / "run", tmp_path / "uninterrupted"
+    process = subprocess.Popen(args(out), cwd=ROOT, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 400
     while not (out / "checkpoint-1" / "trainer_state.json").exists():
         assert process.poll() is None and time.monotonic() < deadline, "no checkpoint before the process ended"
@@ -135,13 +145,22 @@ def test_killed_image_run_resumes_to_the_same_step(tmp_path, tiny_gemma3_dir, sh
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert not (out / "model.safetensors").exists()
+    saved = {path: path.stat().st_mtime_ns for path in out.glob("checkpoint-*/trainer_state.json")}
 
-    _run(args + ["--resume_from_checkpoint", "true"])
-    assert _final_step(out) == 3
+    _run(args(out) + ["--resume_from_checkpoint", "true"])
+    assert all(path.stat().st_mtime_ns == mtime for path, mtime in saved.items()), "steps before the kill were redone"
+    _run(args(whole))
+    assert _final_step(out) == _final_step(whole) == 3
     keys = [(line["step"], line["modality"]) for line in _eval_lines(out)]
     assert len(keys) == len(set(keys)), "a step's lines were written twice"
     assert sorted(keys) == [(s, m) for s in (0, 1, 2, 3) for m in ("image", "text")]
-    assert (out / "model.safetensors").is_file()
+    assert sorted(_eval_lines(out), key=str) == sorted(_eval_lines(whole), key=str)
+    assert _log_history(out) == _log_history(whole)
+    samples = [json.loads(line)["step"] for line in (out / "samples.jsonl").read_text().splitlines()]
+    assert samples == [json.loads(line)["step"] for line in (whole / "samples.jsonl").read_text().splitlines()]
+    resumed, uninterrupted = load_file(out / "model.safetensors"), load_file(whole / "model.safetensors")
+    assert resumed.keys() == uninterrupted.keys()
+    assert all((resumed[k] == uninterrupted[k]).all() for k in resumed)
 
 
 def test_qlora_on_cpu_defers_the_base_evaluation_and_says_so(tmp_path, tiny_gemma3_dir, shell_dataset_dir):

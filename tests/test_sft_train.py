@@ -27,7 +27,7 @@ def test_every_sft_config_parses(path):
     (["--domain", "minecraft"], "domain must be one of"),
     (["--demo_style", "steps"], "demo_style must be one of"),
     (["--modality", "mixed"], "image_fraction"),
-    (["--generate_data_if_missing", "false", "--dataset_path", "no/such/folder"], "not found"),
+    (["--generate_data_if_missing", "false", "--dataset_path", "no/such/folder"], "no dataset at no/such/folder"),
     (["--max_steps", "many"], "--max_steps"),
     (["--no_such_field", "1"], "--no_such_field"),
     (["--config", "no/such/config.yaml"], "no/such/config.yaml"),

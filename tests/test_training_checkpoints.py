@@ -2,8 +2,8 @@
 
 import pytest
 
-from grpo.checkpoints import remove_incomplete_checkpoints, resolve_resume
-from grpo.config import ConfigError
+from training.checkpoints import remove_incomplete_checkpoints, resolve_resume
+from training.args import ConfigError
 
 
 def _checkpoint(root, step, complete=True):

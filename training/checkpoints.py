@@ -12,7 +12,7 @@ import shutil
 
 from transformers.trainer_utils import PREFIX_CHECKPOINT_DIR
 
-from grpo.config import ConfigError
+from training.args import ConfigError
 
 _CHECKPOINT = re.compile(rf"^{PREFIX_CHECKPOINT_DIR}-(\d+)$")
 STATE_FILE = "trainer_state.json"
@@ -50,3 +50,26 @@ def resolve_resume(value, output_dir: str) -> str | None:
     if not os.path.isfile(os.path.join(value, STATE_FILE)):
         raise ConfigError("resume_from_checkpoint", f"{value} is not a complete checkpoint (no {STATE_FILE})")
     return value
+
+
+def load_resumed_weights(trainer, checkpoint: str | None) -> bool:
+    """Load a full-model checkpoint's weights into the trainer's model before `trainer.train(resume_from_checkpoint)`.
+
+    transformers 5 writes a checkpoint's weights under the names the model has on the hub and its Trainer reads
+    them back, not strictly, under the model's own names: for Gemma 3 and the other VLMs whose names differ it loads
+    nothing and trains on from the starting weights (huggingface/transformers#40187). `from_pretrained` maps the
+    names, so the weights are loaded through it here; the Trainer still restores the optimizer, scheduler, RNG
+    and step. Adapters (LoRA), DeepSpeed and FSDP checkpoints load through their own paths. True when loaded.
+    """
+    from transformers.utils import SAFE_WEIGHTS_INDEX_NAME, SAFE_WEIGHTS_NAME
+
+    if checkpoint is None or trainer.is_deepspeed_enabled or trainer.is_fsdp_enabled:
+        return False
+    model = trainer.accelerator.unwrap_model(trainer.model)
+    if hasattr(model, "peft_config") or not any(
+            os.path.isfile(os.path.join(checkpoint, name)) for name in (SAFE_WEIGHTS_NAME, SAFE_WEIGHTS_INDEX_NAME)):
+        return False
+    saved = type(model).from_pretrained(checkpoint, dtype=model.dtype)
+    model.load_state_dict(saved.state_dict(), strict=True)
+    del saved
+    return True

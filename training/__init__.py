@@ -1,0 +1,2 @@
+"""What the two training entry points (sft_warmup/train.py, grpo/train.py) share: their command line (`args`), the
+tiny model and dataset made when absent (`inputs`), the output-folder policy (`output_dir`) and checkpoints."""
