@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import platform
 import subprocess
 import sys
@@ -56,6 +57,21 @@ def dataset_fingerprint(dataset):
     return dataset if isinstance(dataset, (str, int, float, bool)) else repr(dataset)
 
 
+def world_size() -> int:
+    """Processes taking part in the run: the initialised process group's size, else torchrun's WORLD_SIZE, else 1."""
+    try:
+        import torch.distributed as dist
+
+        if dist.is_available() and dist.is_initialized():
+            return dist.get_world_size()
+    except ImportError:
+        pass
+    try:
+        return max(1, int(os.environ.get("WORLD_SIZE", "1")))
+    except ValueError:
+        return 1
+
+
 def _jsonable(value):
     return json.loads(json.dumps(value, default=str))
 
@@ -65,6 +81,7 @@ def write_run_info(out_dir, config: dict, dataset=None) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     info = {
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "world_size": world_size(),
         "config": _jsonable(config),
         "git": git_state(),
         "python": sys.version.split()[0],

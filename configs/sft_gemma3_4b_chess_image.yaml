@@ -1,8 +1,10 @@
 # SFT warm-up of Gemma 3 4B IT on chess, image actions: 1,000 synthetic demonstrations, as in the paper.
 #   accelerate launch sft_warmup/train.py --config configs/sft_gemma3_4b_chess_image.yaml
 model_name_or_path: google/gemma-3-4b-it
-dtype: bfloat16
-attn_implementation: eager   # TRL's Gemma 3 examples use eager attention
+dtype: bfloat16              # the frozen base in bfloat16: LoRA trains float32 adapters at lr 1e-4 (full fine-tuning at
+                             # this dtype is refused where updates would round away: training/precision.py)
+attn_implementation: sdpa    # eager's score matrix over 4,096 patches x 40 images a batch would not fit; sdpa computes
+                             # the same attention (tests/test_models_attention.py)
 domain: chess
 modality: image
 num_actions: 10
@@ -28,7 +30,7 @@ per_device_train_batch_size: 4
 gradient_accumulation_steps: 4
 # Image prompts hold 10 images of 256 tokens each: never cut them.
 max_length: null
-activation_checkpointing: true
+activation_checkpointing: true   # per micro-batch: each layer's input is kept, the rest recomputed
 bf16: true   # turned off by sft_warmup.train when there is no GPU
 logging_steps: 10
 save_strategy: "no"

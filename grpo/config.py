@@ -47,6 +47,11 @@ class ScriptArguments(TrainingScriptArguments):
         metadata={"help": "Reward names from rewards.REWARDS; weights are GRPOConfig's reward_weights."},
     )
     image_size: int | None = field(default=None, metadata={"help": "Rendered action image size in pixels."})
+    effective_batch_size: int | None = field(
+        default=None,
+        metadata={"help": "Completions per optimizer step the recipe is written for (per_device_train_batch_size x "
+                          "gradient_accumulation_steps x processes); checked at start-up. Unset: not checked."},
+    )
 
     # Cross-modal evaluation callback
     cross_modal_eval: bool = field(default=True, metadata={"help": "Run the cross-modal evaluation callback."})
@@ -128,6 +133,7 @@ def validate_script_args(script_args: ScriptArguments, training_args, model_args
 
         if importlib.util.find_spec("vllm") is None:
             raise ConfigError("use_vllm", "vLLM is not installed (pip install -e '.[vllm]')")
+    _check_effective_batch(script_args, training_args)
     group_total = training_args.generation_batch_size
     if group_total % training_args.num_generations:
         raise ConfigError(
@@ -135,6 +141,24 @@ def validate_script_args(script_args: ScriptArguments, training_args, model_args
             f"generation batch of {group_total} completions does not divide into groups of "
             f"{training_args.num_generations}",
         )
+
+
+def _check_effective_batch(script_args: ScriptArguments, training_args) -> None:
+    """Several processes multiply the batch: the recipe's effective batch stays only if accumulation shrinks."""
+    target = script_args.effective_batch_size
+    if target is None:
+        return
+    per_device, processes = training_args.per_device_train_batch_size, training_args.world_size
+    actual = per_device * training_args.gradient_accumulation_steps * processes
+    if actual == target:
+        return
+    where = f"{per_device} per device x {training_args.gradient_accumulation_steps} accumulated x {processes} processes"
+    if target % (per_device * processes) == 0:
+        fix = f"pass --gradient_accumulation_steps {target // (per_device * processes)}"
+    else:
+        fix = f"use a process count that divides {target // per_device}, or change per_device_train_batch_size"
+    raise ConfigError("gradient_accumulation_steps",
+                      f"{where} = {actual} completions per optimizer step, but the recipe is written for {target}: {fix}")
 
 
 def modality_key(modality: str, image_fraction: float | None) -> str:

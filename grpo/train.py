@@ -82,7 +82,11 @@ def build_trainer(script_args, training_args, model_args, callbacks_enabled: boo
     """Everything up to `trainer.train()`: returns (trainer, train_dataset)."""
     from grpo.callbacks import CrossModalEvalCallback
     from grpo.data import batch_groups, build_eval_source, build_train_dataset
+    from grpo.reference import reference_kwargs_warning_silenced, reference_model_kwargs
     from grpo.trainer import CrossModalGRPOTrainer
+    from training.optim import optimizer_cls_and_kwargs
+    from training.precision import VanishingUpdatesError, check_updates_survive
+    from training.weight_change import WeightChangeCallback
 
     train_dataset, source = build_train_dataset(script_args)
     model, processor = load_policy(model_args, training_args)
@@ -91,17 +95,26 @@ def build_trainer(script_args, training_args, model_args, callbacks_enabled: boo
         from models.lora import lora_config_from_args
 
         peft_config = lora_config_from_args(model_args)
-    trainer = CrossModalGRPOTrainer(
-        model=model,
-        reward_funcs=build_reward_funcs(script_args, training_args),
-        args=training_args,
-        train_dataset=train_dataset,
-        processing_class=processor,
-        peft_config=peft_config,
-        alignment_coef=script_args.alignment_coef,
-        alignment_estimator=script_args.alignment_estimator,
-        batch_groups=batch_groups(script_args, source),
-    )
+    else:  # LoRA adapters are created in float32; full fine-tuning steps the loaded weights themselves
+        try:
+            check_updates_survive(model, training_args.learning_rate)
+        except VanishingUpdatesError as error:
+            raise ConfigError("dtype", str(error)) from None
+    training_args.model_init_kwargs = reference_model_kwargs(model, model_args, training_args)
+    with reference_kwargs_warning_silenced():
+        trainer = CrossModalGRPOTrainer(
+            model=model,
+            reward_funcs=build_reward_funcs(script_args, training_args),
+            args=training_args,
+            train_dataset=train_dataset,
+            processing_class=processor,
+            peft_config=peft_config,
+            alignment_coef=script_args.alignment_coef,
+            alignment_estimator=script_args.alignment_estimator,
+            batch_groups=batch_groups(script_args, source),
+        )
+    trainer.optimizer_cls_and_kwargs = optimizer_cls_and_kwargs(training_args)  # Adafactor that steps FSDP2 shards
+    trainer.add_callback(WeightChangeCallback().bind(trainer))
     if callbacks_enabled and script_args.cross_modal_eval:
         settings = [(m, script_args.eval_image_fraction if m == "mixed" else None)
                     for m in script_args.eval_modalities]
@@ -137,6 +150,9 @@ def prepare(script_args, training_args, model_args):
     from training.inputs import prepare_inputs
     from training.output_dir import plan_output_dir
 
+    from training.distributed import enable_fsdp_on_cpu
+
+    enable_fsdp_on_cpu(training_args)  # before the trainer builds its Accelerator
     validate_script_args(script_args, training_args, model_args)
     plan = plan_output_dir(training_args.output_dir, training_args.resume_from_checkpoint,
                            script_args.overwrite_output_dir)
@@ -157,6 +173,7 @@ def train(script_args, training_args, model_args, prepared=None) -> str:
     load_resumed_weights(trainer, resume)
     trainer.train(resume_from_checkpoint=resume)
     save_final(trainer, training_args.output_dir)
+    trainer.accelerator.end_training()  # closes the process group: a gloo process left open can abort at exit
     return training_args.output_dir
 
 

@@ -20,8 +20,6 @@ from models.errors import ModelNotAvailableError
 from models.processors import IMAGE_ONLY_PROCESSORS, register_processors
 
 DEFAULT_MODEL = "google/gemma-3-4b-it"
-# TRL's own Gemma 3 examples train with eager attention: sdpa mishandles Gemma 3's sliding-window masks.
-EAGER_BY_DEFAULT = frozenset({"gemma3"})
 # Module names of the vision side across the supported families (Gemma 3, Qwen-VL, SmolVLM/Idefics3).
 VISION_MODULES = ("vision_tower", "multi_modal_projector", "visual", "vision_model", "connector")
 # What the hub client can raise when it cannot fetch: transformers turns most of it into OSError, but some network
@@ -75,6 +73,31 @@ def _compute_dtype(dtype) -> torch.dtype:
     return torch.float32
 
 
+def attention_per_tower(config, requested: str | None):
+    """The `attn_implementation` to load `config` with: None (transformers' default, sdpa), `requested` for every
+    tower, or, for "eager", a per-sub-config dict that keeps the vision tower on sdpa.
+
+    sdpa computes what eager computes (Gemma 3's sliding-window and bidirectional image masks reach it as masks; see
+    tests/test_models_attention.py) without materialising the score matrix. A vision tower never needs eager, and
+    eager over 4,096 patches per 896 px image is a [images, heads, 4096, 4096] tensor: 86 GB for the 160 images of
+    one image-run generation batch.
+    """
+    if requested != "eager" or not getattr(config, "sub_configs", None):
+        return requested
+    return {key: "sdpa" if "vision" in key else "eager" for key in config.sub_configs}
+
+
+def attention_implementations(model) -> dict[str, str]:
+    """The attention implementation each tower of a loaded model runs: {"": top level, "text_config": ..., ...}."""
+    config = model.config
+    found = {"": config._attn_implementation}
+    for key in getattr(config, "sub_configs", {}) or {}:
+        sub = getattr(config, key, None)
+        if sub is not None:
+            found[key] = sub._attn_implementation
+    return found
+
+
 def load_config(name_or_path: str, *, revision: str | None = None, trust_remote_code: bool = False):
     """The model config, or ModelNotAvailableError with a one-line way out."""
     try:
@@ -110,14 +133,14 @@ def load_model_and_processor(
     """(model, processor) through AutoModelForImageTextToText and AutoProcessor.
 
     dtype: "auto" (the checkpoint's), "bfloat16", "float16", "float32" or a torch.dtype.
-    attn_implementation: None picks "eager" for Gemma 3 and the transformers default otherwise.
+    attn_implementation: None is transformers' default (sdpa); "eager" applies to the language model only (see
+    `attention_per_tower`).
     load_in_4bit: QLoRA weights (nf4, double quantisation, compute in `dtype`, or bf16 on GPUs that have it,
     else float32); see the module docstring before training such a model on CPU.
     Raises ModelNotAvailableError (one line) when the model is neither local nor downloadable.
     """
     config = load_config(name_or_path, revision=revision, trust_remote_code=trust_remote_code)
-    if attn_implementation is None and config.model_type in EAGER_BY_DEFAULT:
-        attn_implementation = "eager"
+    attn_implementation = attention_per_tower(config, attn_implementation)
     kwargs = {"dtype": _resolve_dtype(dtype), "revision": revision, "trust_remote_code": trust_remote_code}
     if attn_implementation is not None:
         kwargs["attn_implementation"] = attn_implementation

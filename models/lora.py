@@ -55,6 +55,17 @@ def _is_main_process(trainer_or_model) -> bool:
     return True
 
 
+def _is_sharded(trainer_or_model) -> bool:
+    """FSDP and ZeRO-3 split the weights over the processes: gathering them takes every process."""
+    if not isinstance(trainer_or_model, Trainer):
+        return False
+    accelerator = trainer_or_model.accelerator
+    plugin = getattr(accelerator.state, "deepspeed_plugin", None)
+    if plugin is not None and plugin.zero_stage == 3:
+        return True
+    return accelerator.distributed_type.name == "FSDP"
+
+
 def _compute_dtype(quantized_model) -> torch.dtype:
     quant = quantized_model.config.quantization_config
     name = quant.get("bnb_4bit_compute_dtype") if isinstance(quant, dict) else quant.bnb_4bit_compute_dtype
@@ -63,12 +74,16 @@ def _compute_dtype(quantized_model) -> torch.dtype:
     return getattr(torch, str(name or "float32").removeprefix("torch."))
 
 
-def _merged_full_precision(peft_model: PeftModel, adapter_dir: Path):
-    """Merge the adapter into a full-precision copy of the base (a 4-bit base is reloaded unquantised)."""
+def _merged_full_precision(peft_model: PeftModel, adapter_dir: Path, *, sharded: bool = False):
+    """Merge the adapter into a full-precision copy of the base. A 4-bit base is reloaded unquantised, and a
+    sharded one (whose weights this process does not hold) reloaded whole: LoRA leaves the base weights as they
+    were loaded, so the saved adapter on a fresh copy is the trained model."""
     base = peft_model.get_base_model()
-    if not getattr(base, "is_loaded_in_4bit", False) and not getattr(base, "is_loaded_in_8bit", False):
+    quantized = getattr(base, "is_loaded_in_4bit", False) or getattr(base, "is_loaded_in_8bit", False)
+    if not quantized and not sharded:
         return peft_model.merge_and_unload()
-    fresh = AutoModelForImageTextToText.from_pretrained(base.name_or_path, dtype=_compute_dtype(base))
+    dtype = _compute_dtype(base) if quantized else base.dtype
+    fresh = AutoModelForImageTextToText.from_pretrained(base.name_or_path, dtype=dtype)
     return PeftModel.from_pretrained(fresh, adapter_dir).merge_and_unload()
 
 
@@ -77,15 +92,20 @@ def save_final_model(trainer_or_model, processor, output_dir) -> Path:
 
     A peft model also keeps its adapter alone in `output_dir/adapter/`, and is merged first (this merges the
     adapter into the model in place: save at the end of training). A 4-bit base is reloaded in its compute
-    dtype for the merge, so the saved model is an ordinary full-precision checkpoint.
+    dtype for the merge, so the saved model is an ordinary full-precision checkpoint. Call it on every process:
+    under FSDP and ZeRO-3 all of them take part in gathering the weights, then the main one writes.
     """
     output = Path(output_dir)
     model = _unwrap(trainer_or_model)
+    sharded = _is_sharded(trainer_or_model)
     if isinstance(model, PeftModel):
+        state_dict = None
+        if sharded:  # a collective: every process gathers, only the main one keeps the full tensors
+            state_dict = trainer_or_model.accelerator.get_state_dict(trainer_or_model.model_wrapped)
         if _is_main_process(trainer_or_model):
             adapter_dir = output / ADAPTER_DIR
-            model.save_pretrained(adapter_dir)
-            _merged_full_precision(model, adapter_dir).save_pretrained(output)
+            model.save_pretrained(adapter_dir, **({"state_dict": state_dict} if sharded else {}))
+            _merged_full_precision(model, adapter_dir, sharded=sharded).save_pretrained(output)
             processor.save_pretrained(output)
     elif isinstance(trainer_or_model, Trainer):
         trainer_or_model.save_model(str(output))  # gathers sharded (FSDP / ZeRO-3) weights

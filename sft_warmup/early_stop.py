@@ -88,18 +88,24 @@ class AccuracyStop(TrainerCallback):
                                 max_new_tokens=self.max_new_tokens, batch_size=max(1, min(len(self.prompts), 128)),
                                 chunk_size=len(self.prompts))["accuracy"]
 
+    def _record(self, step: int, accuracy: float) -> bool:
+        """Main process: log the check and say whether to stop."""
+        with open(self.path, "a") as handle:
+            handle.write(json.dumps({"step": step, "accuracy": accuracy, "count": len(self.prompts)}) + "\n")
+        if accuracy < self.threshold:
+            return False
+        logger.warning("warm-up stopped at step %d: validation accuracy %.3f >= %.3f", step, accuracy, self.threshold)
+        return True
+
     def on_step_end(self, args, state, control, **kwargs):
         from inference.validation import decode_during_training
+        from training.distributed import decide_on_main
 
         if state.global_step % self.every:
             return
-        accuracy = decode_during_training(self.trainer, self.accuracy)
-        if not state.is_world_process_zero:
-            return
-        with open(self.path, "a") as handle:
-            handle.write(json.dumps({"step": state.global_step, "accuracy": accuracy, "count": len(self.prompts)}) + "\n")
-        if accuracy >= self.threshold:
+        accuracy = decode_during_training(self.trainer, self.accuracy)  # the main process's figure, None elsewhere
+        # Decided once, on the main process, and sent to the others: every process stops after the same step
+        # (a process that trained on alone would wait forever for the others' gradients).
+        if decide_on_main(lambda: self._record(state.global_step, accuracy)):
             self.stopped_at = state.global_step
-            logger.warning("warm-up stopped at step %d: validation accuracy %.3f >= %.3f",
-                           state.global_step, accuracy, self.threshold)
             control.should_training_stop = True

@@ -50,6 +50,10 @@ def load_model(model_args, training_args):
     )
     if model_args.load_in_4bit:
         model = prepare_for_training(model, gradient_checkpointing=training_args.gradient_checkpointing)
+    elif not model_args.use_peft:  # LoRA adapters are created in float32; full fine-tuning steps these weights
+        from training.precision import check_updates_survive
+
+        check_updates_survive(model, training_args.learning_rate)  # VanishingUpdatesError: a one-line ValueError
     return model, processor
 
 
@@ -80,11 +84,15 @@ def build_trainer(script_args, training_args, model_args, dataset_path: str | No
     from trl import SFTTrainer
 
     from models.lora import lora_config_from_args
+    from training.optim import optimizer_cls_and_kwargs
+    from training.weight_change import WeightChangeCallback
 
     dataset = build_dataset(script_args, dataset_path)
     model, processor = load_model(model_args, training_args)
     trainer = SFTTrainer(model=model, args=training_args, train_dataset=dataset, processing_class=processor,
-                         peft_config=lora_config_from_args(model_args))
+                         peft_config=lora_config_from_args(model_args),
+                         optimizer_cls_and_kwargs=optimizer_cls_and_kwargs(training_args))
+    trainer.add_callback(WeightChangeCallback().bind(trainer))
     if script_args.stop_at_accuracy is not None:
         from sft_warmup.early_stop import AccuracyStop
 
@@ -109,9 +117,11 @@ def restore_token_count(trainer, checkpoint: str | None) -> None:
 def prepare(script_args, training_args, model_args):
     """Checks, the model, the data and the output folder: (trainer, train_dataset, checkpoint to resume from).
     Every input problem raises a one-line error here, before the output folder is touched."""
+    from training.distributed import enable_fsdp_on_cpu
     from training.inputs import prepare_inputs
     from training.output_dir import plan_output_dir
 
+    enable_fsdp_on_cpu(training_args)  # before the trainer builds its Accelerator
     script_args.validate()
     script_args.validate_shared(model_args)
     plan = plan_output_dir(training_args.output_dir, training_args.resume_from_checkpoint,
@@ -137,6 +147,8 @@ def train(script_args, training_args, model_args, prepared=None) -> str:
     save_final_model(trainer, trainer.processing_class, training_args.output_dir)
     if trainer.is_world_process_zero():  # the loss curve, also when no checkpoint was written or training stopped early
         trainer.state.save_to_json(os.path.join(training_args.output_dir, "trainer_state.json"))
+    trainer.accelerator.wait_for_everyone()
+    trainer.accelerator.end_training()  # closes the process group: a gloo process left open can abort at exit
     return training_args.output_dir
 
 

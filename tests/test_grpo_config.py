@@ -94,11 +94,42 @@ def test_paper_configs_hold_table_6_2(name, learning_rate, batch):
     assert training_args.per_device_train_batch_size == batch and training_args.gradient_accumulation_steps == 16
     assert training_args.num_generations == 8 and training_args.generation_batch_size == batch * 16
     assert (script_args.num_actions, script_args.num_train_trajectories) == (10, 10000)
-    assert training_args.max_completion_length >= 1024 and training_args.beta == 0.04
+    assert training_args.max_completion_length == (512 if "shell" in name else 1024) and training_args.beta == 0.04
+    # fp32 master weights under bf16 autocast (the learning rate is below bfloat16's resolution), sdpa attention,
+    # Table 6.2's effective batch guarded, and vLLM sized to the prompts instead of Gemma 3's 131,072 tokens
+    assert model_args.dtype == "float32" and training_args.bf16 and model_args.attn_implementation == "sdpa"
+    assert script_args.effective_batch_size == batch * 16
+    assert training_args.max_completion_length < training_args.vllm_max_model_length <= 8192
     written = {line.split(":")[0] for line in open(path) if line[:1].isalpha()}
     for unset_by_paper in ("beta", "loss_type", "temperature", "max_completion_length", "epsilon",
                            "num_iterations", "top_p", "scale_rewards", "mask_truncated_completions", "seed"):
         assert unset_by_paper in written, unset_by_paper
+
+
+def test_paper_effective_batch_is_kept_or_refused_naming_the_accumulation(capsys, tmp_path):
+    paper = os.path.join(os.path.dirname(TINY), "grpo_shell_text.yaml")
+    line = _fails(capsys, "--config", paper, "--use_cpu", "true", "--gradient_accumulation_steps", "8",
+                  "--output_dir", str(tmp_path))
+    assert line == ("error: gradient_accumulation_steps: 4 per device x 8 accumulated x 1 processes = 32 completions "
+                    "per optimizer step, but the recipe is written for 64: pass --gradient_accumulation_steps 16")
+
+
+@pytest.mark.parametrize(("processes", "fix", "accumulation"), [
+    (2, "pass --gradient_accumulation_steps 8", 8), (8, "pass --gradient_accumulation_steps 2", 2),
+    (3, "use a process count that divides 16", None)])
+def test_several_processes_need_less_accumulation(processes, fix, accumulation):
+    from types import SimpleNamespace
+
+    from grpo.config import ConfigError, ScriptArguments, _check_effective_batch
+
+    script_args = ScriptArguments(effective_batch_size=64)
+    training_args = SimpleNamespace(per_device_train_batch_size=4, gradient_accumulation_steps=16,
+                                    world_size=processes)
+    with pytest.raises(ConfigError, match=fix):
+        _check_effective_batch(script_args, training_args)
+    if accumulation is not None:  # the suggested value passes
+        training_args.gradient_accumulation_steps = accumulation
+        _check_effective_batch(script_args, training_args)
 
 
 def test_chess_only_prompt_style_on_shell(capsys, tmp_path):

@@ -1,5 +1,5 @@
-"""grpo/train.py end to end on the tiny configs (CPU, offline): LoRA, the cross-modal callback, two processes
-under `accelerate launch`, and a kill followed by a resume."""
+"""grpo/train.py end to end on the tiny configs (CPU, offline): LoRA, the cross-modal callback, and a kill followed
+by a resume (two processes: tests/test_training_multiprocess.py)."""
 
 import json
 import os
@@ -108,18 +108,6 @@ def test_run_info_records_config_and_dataset(text_run):
     assert info["config"]["model"]["model_name_or_path"] == str(root / "tiny-model")  # the model actually trained
     assert info["dataset_fingerprint"] and "commit" in info["git"]
     assert {"torch", "transformers", "trl", "peft"} <= set(info["packages"])
-
-
-def test_two_processes_under_accelerate(tmp_path, tiny_gemma3_dir, shell_dataset_dir):
-    out = tmp_path / "run"
-    _run([sys.executable, "-m", "accelerate.commands.launch", "--cpu", "--num_processes", "2",
-          "--num_machines", "1", "--mixed_precision", "no", "--dynamo_backend", "no", TRAIN,
-          "--config", _config("shell", "text"), "--output_dir", str(out), "--model_name_or_path",
-          str(tiny_gemma3_dir), "--dataset_path", str(shell_dataset_dir), "--max_steps", "1", *FAST])
-    lines = _eval_lines(out)
-    assert sorted((line["step"], line["modality"]) for line in lines) == [
-        (0, "image"), (0, "text"), (1, "image"), (1, "text")]
-    assert (out / "model.safetensors").is_file()
 
 
 def _log_history(out):

@@ -32,13 +32,6 @@ def test_folder_without_a_model_is_reported_as_such(offline, tmp_path):
         load_model_and_processor(str(tmp_path / "empty"))
 
 
-def test_gemma3_defaults_to_eager_attention_and_keeps_an_explicit_choice(tiny_gemma3_dir):
-    model, _ = load_model_and_processor(str(tiny_gemma3_dir))
-    assert model.config._attn_implementation == "eager"
-    model, _ = load_model_and_processor(str(tiny_gemma3_dir), attn_implementation="sdpa")
-    assert model.config._attn_implementation == "sdpa"
-
-
 def test_dtype_option(tiny_gemma3_dir):
     model, _ = load_model_and_processor(str(tiny_gemma3_dir), dtype="bfloat16")
     assert model.dtype == torch.bfloat16

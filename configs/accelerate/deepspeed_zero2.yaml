@@ -1,4 +1,8 @@
 # DeepSpeed ZeRO-2 (optimizer state and gradients sharded); needs pip install -e '.[deepspeed]'.
+# Table 6.2's effective batch (64 completions per optimizer step for text, 16 for image) is
+# per_device_train_batch_size x gradient_accumulation_steps x num_processes: with N processes pass
+# --gradient_accumulation_steps 16/N to grpo/train.py (the paper configs' effective_batch_size refuses
+# any other product at start-up, naming the value to pass).
 compute_environment: LOCAL_MACHINE
 debug: false
 deepspeed_config:

@@ -1,5 +1,10 @@
 # DeepSpeed ZeRO-3 (weights sharded too); needs pip install -e '.[deepspeed]'. The cross-modal evaluation then
 # decodes on every process with the weights gathered (TRL's unwrap_model_for_generation); the main one records.
+# zero3_save_16bit_model lets the final save gather the partitioned weights (on every process, full or LoRA).
+# Table 6.2's effective batch (64 completions per optimizer step for text, 16 for image) is
+# per_device_train_batch_size x gradient_accumulation_steps x num_processes: with N processes pass
+# --gradient_accumulation_steps 16/N to grpo/train.py (the paper configs' effective_batch_size refuses
+# any other product at start-up, naming the value to pass).
 compute_environment: LOCAL_MACHINE
 debug: false
 deepspeed_config:
