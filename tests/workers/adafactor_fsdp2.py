@@ -3,7 +3,9 @@
 Writes `<out>/rank<N>.json` with, per optimizer, the largest difference from the unsharded run or the error.
 """
 
+import gc
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -49,7 +51,10 @@ def main(out: str) -> None:
         except Exception as error:  # noqa: BLE001 - the stock optimizer's failure is what is recorded
             result[name] = {"error": str(error).splitlines()[0]}
     Path(out, f"rank{dist.get_rank()}.json").write_text(json.dumps(result))
+    dist.barrier()
+    gc.collect()  # the failed stock step leaves gloo work holding tensors: release them before the group goes
     dist.destroy_process_group()
+    os._exit(0)  # the results are written; skip interpreter teardown, where leftover gloo threads can abort
 
 
 if __name__ == "__main__":
