@@ -85,7 +85,7 @@ def build_trainer(script_args, training_args, model_args, callbacks_enabled: boo
     from grpo.reference import reference_kwargs_warning_silenced, reference_model_kwargs
     from grpo.trainer import CrossModalGRPOTrainer
     from training.optim import optimizer_cls_and_kwargs
-    from training.precision import VanishingUpdatesError, check_updates_survive
+    from training.precision import check_updates_survive
     from training.weight_change import WeightChangeCallback
 
     train_dataset, source = build_train_dataset(script_args)
@@ -96,10 +96,7 @@ def build_trainer(script_args, training_args, model_args, callbacks_enabled: boo
 
         peft_config = lora_config_from_args(model_args)
     else:  # LoRA adapters are created in float32; full fine-tuning steps the loaded weights themselves
-        try:
-            check_updates_survive(model, training_args.learning_rate)
-        except VanishingUpdatesError as error:
-            raise ConfigError("dtype", str(error)) from None
+        check_updates_survive(model, training_args.learning_rate)  # VanishingUpdatesError: one line, on dtype
     training_args.model_init_kwargs = reference_model_kwargs(model, model_args, training_args)
     with reference_kwargs_warning_silenced():
         trainer = CrossModalGRPOTrainer(

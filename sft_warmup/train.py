@@ -53,7 +53,7 @@ def load_model(model_args, training_args):
     elif not model_args.use_peft:  # LoRA adapters are created in float32; full fine-tuning steps these weights
         from training.precision import check_updates_survive
 
-        check_updates_survive(model, training_args.learning_rate)  # VanishingUpdatesError: a one-line ValueError
+        check_updates_survive(model, training_args.learning_rate)  # VanishingUpdatesError: one line, on dtype
     return model, processor
 
 

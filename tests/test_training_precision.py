@@ -32,7 +32,7 @@ def test_the_check_predicts_what_one_bfloat16_adafactor_step_does(learning_rate)
 def test_bfloat16_weights_at_the_papers_rate_are_refused_naming_the_fix():
     model = torch.nn.Linear(512, 512).bfloat16()
     torch.nn.init.normal_(model.weight, std=0.02)
-    with pytest.raises(VanishingUpdatesError, match=r"below bfloat16's resolution for 99\.\d% .*dtype: float32"):
+    with pytest.raises(VanishingUpdatesError, match=r"^dtype: .* below bfloat16's resolution for 99\.\d% .*dtype: float32"):
         check_updates_survive(model, 1e-7)
     assert check_updates_survive(model.float(), 1e-7) is None  # float32: nothing to check
     model.weight.requires_grad_(False)
@@ -54,9 +54,8 @@ def _paper_args(name, tmp_path, model_dir, data_dir, *extra):
 
 
 def test_paper_config_with_bfloat16_weights_stops_at_start_up(tmp_path, capsys, tiny_gemma3_dir, shell_dataset_dir):
-    with pytest.raises(SystemExit) as exit_info:
-        train.main(_paper_args("grpo_shell_text", tmp_path, tiny_gemma3_dir, shell_dataset_dir, "--dtype", "bfloat16"))
-    assert exit_info.value.code == 2
+    assert train.main(_paper_args("grpo_shell_text", tmp_path, tiny_gemma3_dir, shell_dataset_dir,
+                                  "--dtype", "bfloat16")) == 2
     lines = [line for line in capsys.readouterr().err.strip().splitlines() if "Loading weights" not in line]
     assert len(lines) == 1 and lines[0].startswith("error: dtype: learning_rate 1e-07 is below bfloat16's")
     assert "dtype: float32" in lines[0] and not (tmp_path / "run" / "run_info.json").exists()
@@ -94,3 +93,43 @@ def test_a_grpo_step_at_the_papers_rate_moves_the_float32_master_weights(tmp_pat
     logged = [entry for entry in trainer.state.log_history if "weights/changed_fraction" in entry]
     assert len(logged) == 1 and logged[0]["weights/changed_fraction"] > 0.95
     assert 0 < logged[0]["weights/update_ratio"] < 1e-4
+
+
+def _sft_paper_args(tmp_path, model_dir, data_dir, *extra):
+    return ["--config", os.path.join(CONFIGS, "sft_gemma3_4b_shell_text.yaml"), "--use_cpu", "true",
+            "--model_name_or_path", str(model_dir), "--dataset_path", str(data_dir),
+            "--generate_data_if_missing", "false", "--num_demonstrations", "8", "--max_steps", "2",
+            "--per_device_train_batch_size", "4", "--gradient_accumulation_steps", "1", "--logging_steps", "1",
+            # at the paper's rate from the first step (the schedule's warm-up starts at 0)
+            "--lr_scheduler_type", "constant", "--warmup_steps", "0", "--output_dir", str(tmp_path / "sft"), *extra]
+
+
+@pytest.mark.slow
+def test_an_sft_step_of_the_paper_config_moves_its_float32_adapters(tmp_path, tiny_gemma3_dir, shell_dataset_dir):
+    """The paper's SFT config keeps the base in bfloat16 and trains LoRA: the adapters are float32, and move."""
+    from sft_warmup import train as sft
+
+    script_args, training_args, model_args = sft.parse_args(_sft_paper_args(tmp_path, tiny_gemma3_dir,
+                                                                            shell_dataset_dir))
+    trainer, _, _ = sft.prepare(script_args, training_args, model_args)
+    trainable = {name: p for name, p in trainer.model.named_parameters() if p.requires_grad}
+    assert trainable and {p.dtype for p in trainable.values()} == {torch.float32}
+    frozen = {p.dtype for name, p in trainer.model.named_parameters()
+              if not p.requires_grad and "language_model" in name and name.endswith("proj.base_layer.weight")}
+    assert frozen == {torch.bfloat16}
+    trainer.train()
+    logged = [entry["weights/changed_fraction"] for entry in trainer.state.log_history
+              if "weights/changed_fraction" in entry]
+    # step 1 moves lora_B only (lora_A's gradient is zero while B is), step 2 both
+    assert len(logged) == 2 and logged[0] == pytest.approx(0.5, abs=0.01) and logged[1] > 0.95
+
+
+def test_sft_full_fine_tuning_in_bfloat16_at_a_tiny_rate_is_one_error_line(tmp_path, capsys, tiny_gemma3_dir,
+                                                                          shell_dataset_dir):
+    from sft_warmup import train as sft
+
+    code = sft.main(_sft_paper_args(tmp_path, tiny_gemma3_dir, shell_dataset_dir, "--use_peft", "false",
+                                    "--learning_rate", "1e-7"))
+    lines = [line for line in capsys.readouterr().err.strip().splitlines() if "Loading weights" not in line]
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("error: dtype: learning_rate 1e-07 is below")
+    assert not (tmp_path / "sft" / "run_info.json").exists()

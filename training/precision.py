@@ -18,6 +18,8 @@ import logging
 
 import torch
 
+from training.args import ConfigError
+
 logger = logging.getLogger(__name__)
 
 # Significant bits of each low-precision float type (the stored mantissa plus the implicit one).
@@ -28,8 +30,11 @@ WARN_BELOW = 0.9
 _SAMPLE = 1 << 16  # elements looked at per tensor: enough for the share to 0.5%, cheap on a 4B model
 
 
-class VanishingUpdatesError(ValueError):
-    """The configured learning rate is below the trainable weights' precision."""
+class VanishingUpdatesError(ConfigError):
+    """The configured learning rate is below the trainable weights' precision (reported against `dtype`)."""
+
+    def __init__(self, message: str):
+        super().__init__("dtype", message)
 
 
 def _local(tensor: torch.Tensor) -> torch.Tensor:
