@@ -6,10 +6,12 @@ from dataclasses import dataclass, field
 
 from common.cli import UsageError
 from common.constants import DOMAINS, MODALITIES
+from data_gen.mixing import MIX_UNITS
 from sft_warmup.demonstrations import DEFAULT_DEMO_STYLE, DEMO_STYLES
 from training.args import TrainingScriptArguments
 
 TASKS = ("tracking", "perception")
+TARGETS = ("demonstrations", "self_text")
 
 
 @dataclass
@@ -21,6 +23,15 @@ class ScriptArguments(TrainingScriptArguments):
                 "action images)"})
     modality: str = field(default="text", metadata={"help": "text, image or mixed actions in the prompts"})
     image_fraction: float | None = field(default=None, metadata={"help": "share of image actions (mixed only)"})
+    mix_per: str = field(default="action", metadata={
+        "help": "with modality mixed: action (each action an image with probability image_fraction) or trajectory "
+                "(each trajectory all images with probability image_fraction, else all text)"})
+    targets: str = field(default="demonstrations", metadata={
+        "help": "demonstrations (synthetic step-by-step answers) or self_text (cross-modal self-distillation: the "
+                "starting model's own greedy answers to the text prompts of the same trajectories, kept where "
+                "correct, learned on prompts in `modality`, image or mixed)"})
+    self_text_max_new_tokens: int = field(default=256, metadata={"help": "decoding budget of the self_text answers"})
+    self_text_batch_size: int = field(default=32, metadata={"help": "decoding batch size of the self_text answers"})
     num_actions: int = field(default=10, metadata={"help": "actions per demonstration (rows are truncated)"})
     num_demonstrations: int = field(default=1000, metadata={"help": "unique training prefixes to demonstrate"})
     # One default for every modality: writing each action out before its new state is the same habit on text
@@ -48,6 +59,18 @@ class ScriptArguments(TrainingScriptArguments):
             raise UsageError(f"modality must be one of {', '.join(MODALITIES)}, got {self.modality!r}")
         if self.modality == "mixed" and (self.image_fraction is None or not 0.0 <= self.image_fraction <= 1.0):
             raise UsageError(f"modality mixed needs image_fraction in [0, 1], got {self.image_fraction!r}")
+        if self.mix_per not in MIX_UNITS:
+            raise UsageError(f"mix_per must be one of {', '.join(MIX_UNITS)}, got {self.mix_per!r}")
+        if self.mix_per != "action" and self.modality != "mixed":
+            raise UsageError("mix_per applies to modality mixed")
+        if self.targets not in TARGETS:
+            raise UsageError(f"targets must be one of {', '.join(TARGETS)}, got {self.targets!r}")
+        if self.targets == "self_text" and self.task != "tracking":
+            raise UsageError("targets self_text is a tracking stage; the perception task has its own targets")
+        if self.targets == "self_text" and self.modality == "text":
+            raise UsageError("targets self_text distils text answers into image prompts: set modality image or mixed")
+        if self.self_text_max_new_tokens < 1 or self.self_text_batch_size < 1:
+            raise UsageError("self_text_max_new_tokens and self_text_batch_size must be >= 1")
         if self.demo_style not in DEMO_STYLES:
             raise UsageError(f"demo_style must be one of {', '.join(DEMO_STYLES)}, got {self.demo_style!r}")
         if self.num_actions < 0 or self.num_demonstrations < 1:

@@ -11,6 +11,7 @@ from typing import Iterable
 
 import datasets
 
+from data_gen.mixing import row_modality
 from data_gen.prompts import DEFAULT_STYLE, build_prompt, image_mask
 from data_gen.schema import select_prefixes, truncate_row
 from sft_warmup.demonstrations import DEFAULT_DEMO_STYLE, make_demonstration
@@ -33,11 +34,14 @@ def sft_features(domain: str) -> datasets.Features:
 
 
 def sft_example(row: dict, domain: str, demo_style: str = DEFAULT_DEMO_STYLE, modality: str = "text",
-                image_fraction: float | None = None) -> dict:
-    """One training example from a truncated row: the evaluation's prompt and the demonstration answer."""
+                image_fraction: float | None = None, *, mix_per: str = "action", answer: str | None = None) -> dict:
+    """One training example from a truncated row: the evaluation's prompt and the demonstration answer (or
+    `answer`, a completion obtained elsewhere, such as the model's own for the text prompt)."""
+    modality, image_fraction = row_modality(str(row["example_id"]), modality, image_fraction, mix_per)
     prompt = build_prompt(row, domain, style=DEFAULT_STYLE, modality=modality, image_fraction=image_fraction)
-    mask = image_mask(str(row["example_id"]), len(row["actions"]), modality, image_fraction)
-    answer = make_demonstration(row, domain, demo_style, mask=mask)
+    if answer is None:
+        mask = image_mask(str(row["example_id"]), len(row["actions"]), modality, image_fraction)
+        answer = make_demonstration(row, domain, demo_style, mask=mask)
     return {
         "prompt": prompt["prompt"],
         "completion": [{"role": "assistant", "content": answer}],
@@ -54,29 +58,45 @@ def curriculum_length(example_id: str, min_num_actions: int, num_actions: int) -
     return min_num_actions + int.from_bytes(digest[:8], "big") % (num_actions - min_num_actions + 1)
 
 
+def training_rows(rows: Iterable[dict], *, num_actions: int, num_demonstrations: int | None,
+                  min_num_actions: int | None = None) -> list[dict]:
+    """The rows demonstrations are made from, selected as the benchmark selects (unique truncated prefixes), each
+    cut to its curriculum length when `min_num_actions` is set; `_index` is the row's position in `rows`."""
+    indexed = ({**row, "_index": index} for index, row in enumerate(rows))
+    selected = select_prefixes(indexed, num_actions, num_demonstrations)
+    if min_num_actions is None:
+        return selected
+    return [truncate_row(row, curriculum_length(str(row["example_id"]), min_num_actions, num_actions))
+            for row in selected]
+
+
 def build_sft_examples(rows: Iterable[dict], domain: str, *, num_actions: int, num_demonstrations: int | None,
                        demo_style: str = DEFAULT_DEMO_STYLE, modality: str = "text",
                        image_fraction: float | None = None, images_for=None,
-                       min_num_actions: int | None = None) -> datasets.Dataset:
-    """The SFT dataset from training rows, selected as the benchmark selects (unique truncated prefixes).
+                       min_num_actions: int | None = None, mix_per: str = "action",
+                       answers: dict[str, str] | None = None) -> datasets.Dataset:
+    """The SFT dataset from training rows (see `training_rows`).
 
     `images_for(index)` returns the action images of the index-th row; without it, rows carry their own
     `image_actions` (or have them drawn). Images are fetched per chunk, after selection. With `min_num_actions`,
-    each selected row is then cut to its own curriculum length: short demonstrations teach the one-step update
-    that long ones chain, which a small model otherwise learns slowly.
+    each selected row is cut to its own curriculum length: short demonstrations teach the one-step update that
+    long ones chain, which a small model otherwise learns slowly. With `answers` (example id -> completion), those
+    completions are the targets and rows without one are left out.
     """
-    indexed = ({**row, "_index": index} for index, row in enumerate(rows))
-    selected = select_prefixes(indexed, num_actions, num_demonstrations)
+    selected = training_rows(rows, num_actions=num_actions, num_demonstrations=num_demonstrations,
+                             min_num_actions=min_num_actions)
+    if answers is not None:
+        selected = [row for row in selected if answers.get(str(row["example_id"])) is not None]
     features = sft_features(domain)
     chunks = []
     for start in range(0, len(selected), _CHUNK):
         examples = []
         for row in selected[start:start + _CHUNK]:
             if images_for is not None and modality != "text":
-                row = {**row, "image_actions": list(images_for(row["_index"]))[:num_actions]}
-            if min_num_actions is not None:
-                row = truncate_row(row, curriculum_length(str(row["example_id"]), min_num_actions, num_actions))
-            examples.append(sft_example(row, domain, demo_style, modality, image_fraction))
+                row = {**row, "image_actions": list(images_for(row["_index"]))[:len(row["actions"])]}
+            answer = answers[str(row["example_id"])] if answers is not None else None
+            examples.append(sft_example(row, domain, demo_style, modality, image_fraction, mix_per=mix_per,
+                                        answer=answer))
         chunks.append(datasets.Dataset.from_list(examples, features=features))
     if not chunks:
         raise ValueError("no training rows to build demonstrations from")
@@ -86,7 +106,8 @@ def build_sft_examples(rows: Iterable[dict], domain: str, *, num_actions: int, n
 def build_sft_dataset(domain: str, *, dataset_path: str | None, split: str = TRAIN_SPLIT, num_actions: int = 10,
                       num_demonstrations: int | None = 1000, demo_style: str = DEFAULT_DEMO_STYLE,
                       modality: str = "text", image_fraction: float | None = None,
-                      image_size: int | None = None, min_num_actions: int | None = None) -> datasets.Dataset:
+                      image_size: int | None = None, min_num_actions: int | None = None, mix_per: str = "action",
+                      answers: dict[str, str] | None = None) -> datasets.Dataset:
     """Load the training split (ours at `dataset_path`, or the official one when None) and build the SFT dataset."""
     if split != TRAIN_SPLIT:
         raise ValueError(f"demonstrations come from the train split only, not {split!r}")
@@ -100,7 +121,8 @@ def build_sft_dataset(domain: str, *, dataset_path: str | None, split: str = TRA
         images_for = lambda index: image_rows[index]["image_actions"]  # noqa: E731
     return build_sft_examples(text_rows, domain, num_actions=num_actions, num_demonstrations=num_demonstrations,
                               demo_style=demo_style, modality=modality, image_fraction=image_fraction,
-                              images_for=images_for, min_num_actions=min_num_actions)
+                              images_for=images_for, min_num_actions=min_num_actions, mix_per=mix_per,
+                              answers=answers)
 
 
 def perception_features() -> datasets.Features:

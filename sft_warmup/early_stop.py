@@ -36,6 +36,7 @@ class AccuracyStop(TrainerCallback):
     @classmethod
     def from_script_args(cls, script_args, processor, dataset_path: str | None, output_dir: str) -> AccuracyStop:
         from data_gen.loader import load_split
+        from data_gen.mixing import row_modality
         from data_gen.prompts import DEFAULT_STYLE, build_prompt
         from data_gen.schema import select_prefixes
 
@@ -46,8 +47,12 @@ class AccuracyStop(TrainerCallback):
         if task == "perception":
             return cls.for_perception(script_args, rows, processor, output_dir)
         selected = select_prefixes(rows, script_args.num_actions, min(script_args.stop_check_examples, len(rows)))
-        prompts = [build_prompt(row, script_args.domain, style=DEFAULT_STYLE, modality=script_args.modality,
-                                image_fraction=script_args.image_fraction) for row in selected]
+        prompts = []
+        for row in selected:
+            modality, fraction = row_modality(str(row["example_id"]), script_args.modality, script_args.image_fraction,
+                                              getattr(script_args, "mix_per", "action"))
+            prompts.append(build_prompt(row, script_args.domain, style=DEFAULT_STYLE, modality=modality,
+                                        image_fraction=fraction))
         return cls(prompts, [(row["final_state"], row["initial_state"]) for row in selected], script_args.domain,
                    processor, threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
                    max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir)

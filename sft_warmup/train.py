@@ -57,7 +57,8 @@ def load_model(model_args, training_args):
     return model, processor
 
 
-def build_dataset(script_args, dataset_path: str | None):
+def build_dataset(script_args, dataset_path: str | None, answers: dict[str, str] | None = None):
+    """The SFT dataset; `answers` (example id -> completion) replaces the demonstrations (targets: self_text)."""
     from sft_warmup.dataset import build_perception_dataset, build_sft_dataset
 
     try:
@@ -71,6 +72,7 @@ def build_dataset(script_args, dataset_path: str | None):
             num_demonstrations=script_args.num_demonstrations, demo_style=script_args.demo_style,
             modality=script_args.modality, image_fraction=script_args.image_fraction,
             image_size=script_args.image_size, min_num_actions=script_args.min_num_actions,
+            mix_per=script_args.mix_per, answers=answers,
         )
     except UsageError:
         raise
@@ -79,16 +81,46 @@ def build_dataset(script_args, dataset_path: str | None):
                          f"{one_line(error)}") from None
 
 
+def own_answers(script_args, training_args, model_args, model, processor, dataset_path: str | None) -> list[dict]:
+    """The self_text records: the model's greedy answers to the text prompts of the training rows, scored (an
+    earlier record of the same rows and model in output_dir is read back instead of decoding again)."""
+    import torch
+
+    from data_gen.loader import load_split
+    from sft_warmup.dataset import TRAIN_SPLIT, training_rows
+    from sft_warmup.self_distill import own_text_answers, read_records
+
+    if getattr(model, "is_loaded_in_4bit", False) and not torch.cuda.is_available():
+        raise UsageError("targets self_text decodes before training, which a 4-bit model on CPU must not do "
+                         "(see models.loading): use a GPU or an unquantized model")
+    rows = training_rows(load_split(script_args.domain, path=dataset_path, split=TRAIN_SPLIT, images=False),
+                         num_actions=script_args.num_actions, num_demonstrations=script_args.num_demonstrations,
+                         min_num_actions=script_args.min_num_actions)
+    # Every process decodes (greedy, so all get the same answers); the record is written once training starts.
+    return own_text_answers(model, processor, rows, script_args.domain, model_name=model_args.model_name_or_path,
+                            max_new_tokens=script_args.self_text_max_new_tokens,
+                            batch_size=script_args.self_text_batch_size,
+                            previous=read_records(training_args.output_dir),
+                            progress=not training_args.disable_tqdm)
+
+
 def build_trainer(script_args, training_args, model_args, dataset_path: str | None):
-    """Everything up to `trainer.train()`: returns (trainer, train_dataset)."""
+    """Everything up to `trainer.train()`: returns (trainer, train_dataset, self_text records or None)."""
     from trl import SFTTrainer
 
     from models.lora import lora_config_from_args
+    from sft_warmup.self_distill import kept_answers
     from training.optim import optimizer_cls_and_kwargs
     from training.weight_change import WeightChangeCallback
 
-    dataset = build_dataset(script_args, dataset_path)
-    model, processor = load_model(model_args, training_args)
+    records = None
+    if script_args.targets == "self_text":  # the targets come from the model itself: load it first
+        model, processor = load_model(model_args, training_args)
+        records = own_answers(script_args, training_args, model_args, model, processor, dataset_path)
+        dataset = build_dataset(script_args, dataset_path, answers=kept_answers(records))
+    else:
+        dataset = build_dataset(script_args, dataset_path)
+        model, processor = load_model(model_args, training_args)
     trainer = SFTTrainer(model=model, args=training_args, train_dataset=dataset, processing_class=processor,
                          peft_config=lora_config_from_args(model_args),
                          optimizer_cls_and_kwargs=optimizer_cls_and_kwargs(training_args))
@@ -98,7 +130,7 @@ def build_trainer(script_args, training_args, model_args, dataset_path: str | No
 
         stop = AccuracyStop.from_script_args(script_args, processor, dataset_path, training_args.output_dir)
         trainer.add_callback(stop.bind(trainer))
-    return trainer, dataset
+    return trainer, dataset, records
 
 
 def restore_token_count(trainer, checkpoint: str | None) -> None:
@@ -127,8 +159,13 @@ def prepare(script_args, training_args, model_args):
     plan = plan_output_dir(training_args.output_dir, training_args.resume_from_checkpoint,
                            script_args.overwrite_output_dir)
     dataset_path = prepare_inputs(script_args, training_args, model_args)
-    trainer, dataset = build_trainer(script_args, training_args, model_args, dataset_path)
-    return trainer, dataset, plan.apply(STEP_LOGS)
+    trainer, dataset, records = build_trainer(script_args, training_args, model_args, dataset_path)
+    resume = plan.apply(STEP_LOGS)
+    if records is not None and trainer.is_world_process_zero():
+        from sft_warmup.self_distill import write_records
+
+        write_records(training_args.output_dir, records)
+    return trainer, dataset, resume
 
 
 def train(script_args, training_args, model_args, prepared=None) -> str:
