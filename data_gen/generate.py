@@ -70,6 +70,22 @@ def _check_args(domain, sizes, num_actions, images, image_size, pgn, start_ply, 
         check_pgn_path(pgn)
 
 
+@contextlib.contextmanager
+def _worker_pool(num_proc: int):
+    """A fork pool that is shut down with close() and join(), never terminate().
+
+    terminate() with results still in flight can deadlock: the pool's result thread stops reading, a worker
+    blocks writing its result into the full pipe while holding the queue's lock, and terminate() waits for that
+    lock forever (seen at 64 workers on tiny data). close() and join() let the queued tasks finish instead.
+    """
+    pool = multiprocessing.get_context("fork").Pool(num_proc)
+    try:
+        yield pool
+    finally:
+        pool.close()
+        pool.join()
+
+
 def _random_candidates(domain, seed, num_actions, start_ply, num_proc, total, max_draws) -> Iterator[tuple | None]:
     """Candidates in index order. Workers first get exactly the `total` draws that a duplicate-free run
     needs, then small batches only while the caller still asks for more (to replace duplicates)."""
@@ -81,7 +97,7 @@ def _random_candidates(domain, seed, num_actions, start_ply, num_proc, total, ma
     def tasks(begin: int, end: int, step: int) -> list[tuple]:
         return [(domain, seed, b, min(b + step, end), *args) for b in range(begin, end, step)]
 
-    with multiprocessing.get_context("fork").Pool(num_proc) as pool:
+    with _worker_pool(num_proc) as pool:
         pending = collections.deque(pool.apply_async(make_chunk, (t,)) for t in tasks(0, min(total, max_draws), _CHUNK))
         drawn = min(total, max_draws)
         while pending:
@@ -98,9 +114,7 @@ def _collect(candidates, sizes: dict) -> tuple[dict, int, set]:
     order = [s for s in SPLITS for _ in range(sizes[s])]
     taken: dict[str, list] = {s: [] for s in SPLITS}
     seen, duplicates, count = set(), 0, 0
-    for item in candidates:
-        if count == total:
-            break
+    for item in candidates:  # never asks for a candidate more than it takes: that would set more workers going
         if item is None:
             continue
         key = (item[0], tuple(item[1]))
@@ -110,6 +124,8 @@ def _collect(candidates, sizes: dict) -> tuple[dict, int, set]:
         seen.add(key)
         taken[order[count]].append(item)
         count += 1
+        if count == total:
+            break
     return taken, duplicates, seen
 
 
@@ -123,7 +139,7 @@ def _embed_images(domain, size, action_lists, num_proc) -> list[list[dict]]:
     if num_proc == 1 or len(tasks) == 1:
         chunks = map(_embed_chunk, tasks)
         return list(itertools.chain.from_iterable(chunks))
-    with multiprocessing.get_context("fork").Pool(num_proc) as pool:
+    with _worker_pool(num_proc) as pool:
         return list(itertools.chain.from_iterable(pool.imap(_embed_chunk, tasks)))
 
 

@@ -1,0 +1,64 @@
+"""The generator's worker pool: a run finishes (or fails) at any worker count, and stops its workers cleanly."""
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from data_gen.generate import _collect
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_collect_asks_for_no_candidate_beyond_those_it_takes():
+    pulled = []
+
+    def candidates():
+        for index in range(100):
+            pulled.append(index)
+            yield (1, [f"{index % 3 + 1} swap {(index + 1) % 3 + 1}", str(index)], [1, 2, 3])
+
+    taken, duplicates, _ = _collect(candidates(), {"train": 5, "validation": 1, "test": 1})
+    assert [len(taken[s]) for s in ("train", "validation", "test")] == [5, 1, 1] and duplicates == 0
+    assert len(pulled) == 7  # an eighth pull would set another batch of workers going only to be thrown away
+
+
+def _python(code: str, timeout: int) -> subprocess.CompletedProcess:
+    """Run `code` in a fresh interpreter; on a hang, fail and kill it with all its workers."""
+    process = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        stdout, stderr = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.communicate()
+        pytest.fail(f"still running after {timeout} s: the worker pool hung")
+    return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
+
+
+def test_closing_the_source_with_results_in_flight_stops_every_worker():
+    """Pool.terminate() with large results in flight deadlocks most of the time here; the pool must never hang."""
+    result = _python(
+        "import multiprocessing\n"
+        "from data_gen.generate import _random_candidates\n"
+        "candidates = _random_candidates('shell', 0, 20, 0, 16, 32000, 10**6)\n"  # 32 results of ~250 kB each
+        "next(candidates)\n"
+        "candidates.close()\n"
+        "print(len(multiprocessing.active_children()))\n", timeout=180)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip() == "0"
+
+
+def test_many_workers_on_tiny_data_finish_every_time(tmp_path):
+    result = _python(
+        "import sys\n"
+        "from data_gen.generate import generate_dataset\n"
+        "for attempt in range(3):\n"
+        f"    summary = generate_dataset('shell', r'{tmp_path}/run%d' % attempt, train=5, validation=1, test=1,\n"
+        "                               num_proc=64)\n"
+        "    print(summary['rows'])\n", timeout=180)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.splitlines() == ["{'train': 5, 'validation': 1, 'test': 1}"] * 3
