@@ -75,6 +75,18 @@ def _is_our_folder(path: str) -> bool:
     return (Path(path) / "dataset_dict.json").is_file() or (Path(path) / "dataset_info.json").is_file()
 
 
+def check_dataset_folder(path: str) -> None:
+    """DataGenError naming what is missing unless `path` is a folder written by data_gen or a local copy of the
+    official layout (the hub repository's `full/` folder of data files)."""
+    folder = Path(path)
+    if not folder.is_dir():
+        raise DataGenError(f"dataset folder not found: {path}")
+    if _is_our_folder(path) or ((folder / "full").is_dir() and any((folder / "full").iterdir())):
+        return
+    raise DataGenError(f"{path} holds no dataset: neither a folder written by python -m data_gen (no "
+                       "dataset_dict.json) nor a copy of the official MET-Bench layout (no full/ folder of data files)")
+
+
 def load_dataset_dict(path: str | os.PathLike, images: bool = True,
                       image_size: int | None = None) -> datasets.DatasetDict:
     """All splits of a folder written by `python -m data_gen`."""
@@ -102,6 +114,8 @@ def load_split(domain: str, path: str | None = None, split: str = "test", images
     check_domain(domain)
     if path is not None and not os.path.exists(path):
         raise DataGenError(f"dataset path not found: {path}")
+    if path is not None:
+        check_dataset_folder(path)
     if path is not None and _is_our_folder(path):
         meta = read_metadata(path) or {}
         if meta.get("domain") not in (None, domain):

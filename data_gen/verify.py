@@ -128,15 +128,13 @@ def verify_dataset(path: str, domain: str | None = None, images: bool = True, nu
     The default of 10 actions is the evaluation's default length; prefixes of that length are what a selection
     manifest fingerprints, and a shared shorter prefix is a leak even when the whole trajectories differ.
     """
-    import os
     from pathlib import Path
 
     from data_gen.errors import DataGenError
-    from data_gen.loader import _is_our_folder, infer_domain, load_dataset_dict, read_metadata
+    from data_gen.loader import _is_our_folder, check_dataset_folder, infer_domain, load_dataset_dict, read_metadata
     from data_gen.schema import SPLITS, check_domain
 
-    if not os.path.isdir(path):
-        raise DataGenError(f"dataset folder not found: {path}")
+    check_dataset_folder(path)
     if not isinstance(num_actions, int) or num_actions < 0:
         raise DataGenError(f"--num-actions must be a whole number >= 0, got {num_actions!r}")
     if _is_our_folder(path):

@@ -365,6 +365,8 @@ def write_outputs(out_dir: Path, config: dict, settings, stores) -> dict:
 
 
 def _check_existing(out_dir: Path, config: dict, resume: bool) -> None:
+    if out_dir.exists() and not out_dir.is_dir():
+        raise EvaluationError(f"--output-dir {out_dir} is a file, not a folder: choose a folder for the run")
     saved_path = out_dir / "config.json"
     has_run = saved_path.exists() or (out_dir / "responses").exists()
     if has_run and not resume:

@@ -32,7 +32,14 @@ def _offline() -> bool:
     return os.environ.get("HF_HUB_OFFLINE", "").strip().lower() in ("1", "true", "yes", "on")
 
 
+def _is_path(name_or_path: str) -> bool:
+    """A name only a local path can have: `./x`, `../x`, `/x`, `~/x`, `a/b/c`; a hub id is `name` or `org/name`."""
+    return name_or_path.startswith((".", "/", "~")) or name_or_path.count("/") > 1 or "\\" in name_or_path
+
+
 def _not_available(name_or_path: str, error: Exception) -> ModelNotAvailableError:
+    if not Path(name_or_path).exists() and _is_path(name_or_path):
+        return ModelNotAvailableError(f"model folder {name_or_path} does not exist")
     if Path(name_or_path).exists():
         if "trust_remote_code" in str(error):
             return ModelNotAvailableError(

@@ -67,3 +67,22 @@ def test_a_resumed_run_keeps_the_rows_up_to_its_checkpoint(callback, tmp_path):
     callback.eval_on_start = False
     callback.on_train_begin(None, _state(2), None)
     assert callback._pending(2) == [] and callback._pending(0) == [] and callback._pending(4) == callback.settings
+
+
+def test_a_corrupt_log_is_refused_not_rewritten(callback, tmp_path):
+    """The same policy as the evaluation's response files: a cut last line is a crash and goes, a corrupt line
+    anywhere else stops the run with a line naming it, and the file is left as it is."""
+    from common.files import CorruptFileError
+    from grpo.report import read_eval_lines
+
+    path = tmp_path / "cross_modal_eval.jsonl"
+    row = json.dumps({"step": 0, "domain": "shell", "modality": "text", "count": 10})
+    path.write_text(f'{row}\n{{"step": 1, "dom\n{row}\n')
+    callback.eval_on_start = False
+    with pytest.raises(CorruptFileError, match="cross_modal_eval.jsonl: line 2 is not valid JSON"):
+        callback.on_train_begin(None, _state(2), None)
+    with pytest.raises(CorruptFileError, match="line 2"):
+        read_eval_lines(str(path))
+    assert path.read_text() == f'{row}\n{{"step": 1, "dom\n{row}\n'
+    path.write_text(f'{row}\n{{"step": 1, "dom')  # cut short by a kill: the complete lines are read
+    assert [line["step"] for line in read_eval_lines(str(path))] == [0]
