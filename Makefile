@@ -13,7 +13,7 @@ export HF_DATASETS_OFFLINE ?= 1
 export TOKENIZERS_PARALLELISM ?= false
 SEEDS ?=
 
-.PHONY: demo table test install bench clean
+.PHONY: demo table test install bench gpu-check clean
 
 install: $(VENV)/.installed
 
@@ -39,6 +39,9 @@ bench: install
 	$(PY) bench/rewards_bench.py
 	$(PY) bench/generation_bench.py
 	$(PY) bench/grpo_overhead_bench.py
+
+gpu-check: install
+	$(PY) bench/gpu_check.py --output runs/gpu_check
 
 clean:
 	rm -rf runs/demo runs/table .cache

@@ -57,7 +57,9 @@ use_vllm: false                      # set true (pip install -e '.[vllm]') with 
 vllm_mode: colocate                  # with use_vllm: vLLM shares the training GPU (server: a separate trl vllm-serve)
 vllm_max_model_length: 4096          # prompt + max_completion_length with headroom (bench/gpu_estimate.py); unset,
                                      # vLLM reserves for Gemma 3's 131,072-token context
-vllm_gpu_memory_utilization: 0.3     # vLLM's share of the GPU (weights 8.6 GB + KV cache) beside the trainer's ~50 GB
+vllm_gpu_memory_utilization: 0.3     # with use_vllm: vLLM's share of the GPU (its bf16 weights, 8.6 GB, and KV cache)
+vllm_enable_sleep_mode: true         # with use_vllm: that share is given back while the trainer's ~60-70 GB are in use;
+                                     # both at once would not fit 80 GB (bench/gpu_estimate.py)
 lr_scheduler_type: constant          # the paper names no schedule; a constant rate suits training until convergence
 warmup_steps: 0                      # no warm-up: the rate is already tiny and the policy starts from a trained model
 max_grad_norm: 1.0                   # gradient-norm clipping at 1.0, the usual RL fine-tuning guard against spikes
@@ -78,10 +80,10 @@ save_total_limit: 3
 
 # --- cross-modal evaluation (validation split, greedy, chain-of-thought) -----------------------------------
 cross_modal_eval: true
-eval_every_steps: 50
+eval_every_steps: 200                # every 400 training prompts, as the text runs (8 prompts a step, every 50)
 eval_num_examples: 200
 eval_modalities: [text, image]
 eval_image_fraction: 0.5
-eval_max_new_tokens: 1024
+eval_max_new_tokens: 512            # as max_completion_length: a ten-swap trace is ~100-250 tokens
 eval_batch_size: 16
 cross_modal_eval_on_start: true

@@ -170,12 +170,12 @@ def train(script_args, training_args, model_args, prepared=None) -> str:
     load_resumed_weights(trainer, resume)
     trainer.train(resume_from_checkpoint=resume)
     save_final(trainer, training_args.output_dir)
-    trainer.accelerator.end_training()  # closes the process group: a gloo process left open can abort at exit
     return training_args.output_dir
 
 
 def main(argv: list[str] | None = None) -> int:
     from training.args import input_errors
+    from training.distributed import end_processes
 
     try:
         script_args, training_args, model_args = parse_args(argv)
@@ -185,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     except input_errors() as error:
         return report_error(error)
     train(script_args, training_args, model_args, prepared)
+    end_processes()
     return 0
 
 

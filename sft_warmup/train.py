@@ -185,12 +185,12 @@ def train(script_args, training_args, model_args, prepared=None) -> str:
     if trainer.is_world_process_zero():  # the loss curve, also when no checkpoint was written or training stopped early
         trainer.state.save_to_json(os.path.join(training_args.output_dir, "trainer_state.json"))
     trainer.accelerator.wait_for_everyone()
-    trainer.accelerator.end_training()  # closes the process group: a gloo process left open can abort at exit
     return training_args.output_dir
 
 
 def main(argv: list[str] | None = None) -> int:
     from training.args import input_errors
+    from training.distributed import end_processes
 
     try:
         script_args, training_args, model_args = parse_args(argv)
@@ -198,6 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     except input_errors() as error:
         return report_error(error)
     train(script_args, training_args, model_args, prepared)
+    end_processes()
     return 0
 
 

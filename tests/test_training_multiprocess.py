@@ -1,6 +1,7 @@
-"""Two real processes on CPU (torchrun, gloo): DDP and FSDP2 runs of the training entry points, Adafactor on FSDP2
-shards, and one early-stop decision for every process. `accelerate launch --cpu --num_processes 2` would start a
-single process here: these go through torchrun, and each run's run_info.json says how many processes took part."""
+"""Two real processes on CPU (torchrun, gloo): the README's DDP run of grpo/train.py, Adafactor on FSDP2 shards, and
+one early-stop decision for every process (FSDP2 runs of both stages: tests/test_gpu_check.py). `accelerate launch
+--cpu --num_processes 2` would start a single process here: these go through torchrun, and each run's run_info.json
+says how many processes took part."""
 
 import json
 import os
@@ -67,28 +68,6 @@ def test_the_readmes_two_process_command_runs_two_gloo_processes(tmp_path, tiny_
     assert len(steps) == 1 and steps[0]["weights/changed_fraction"] > 0.5  # the DDP Adafactor step moved LoRA
     assert _tensorboard_scalars(out, "train/weights/changed_fraction") == [
         (1, pytest.approx(steps[0]["weights/changed_fraction"]))]
-    model, _ = load_model_and_processor(str(out))
-    assert not hasattr(model, "peft_config")
-
-
-def test_fsdp2_over_two_cpu_processes_trains_and_saves_the_lora_model(tmp_path, tiny_gemma3_dir, shell_dataset_dir):
-    """grpo/train.py with FSDP2 on CPU: Adafactor steps the shards, and the LoRA save (adapter and merged model),
-    where every process must take part in gathering, completes and loads back."""
-    from models.loading import load_model_and_processor
-
-    config = tmp_path / "fsdp.yaml"
-    config.write_text((ROOT / "configs" / "grpo_shell_text_tiny.yaml").read_text()
-                      + "fsdp: true\nfsdp_config:\n  version: 2\n")
-    out = tmp_path / "run"
-    result = _torchrun([str(ROOT / "grpo" / "train.py"), "--config", str(config), "--output_dir", str(out),
-                        "--model_name_or_path", str(tiny_gemma3_dir), "--dataset_path", str(shell_dataset_dir),
-                        "--max_steps", "1", "--save_steps", "1", "--eval_modalities", "text", *FAST])
-    assert "FSDP over 2 CPU processes" in result.stderr
-    assert json.loads((out / "run_info.json").read_text())["world_size"] == 2
-    history = json.loads((out / "checkpoint-1" / "trainer_state.json").read_text())["log_history"]
-    assert [entry["weights/changed_fraction"] > 0.5 for entry in history if "weights/changed_fraction" in entry] == [
-        True]
-    assert (out / "adapter" / "adapter_config.json").is_file()
     model, _ = load_model_and_processor(str(out))
     assert not hasattr(model, "peft_config")
 

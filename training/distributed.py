@@ -40,3 +40,13 @@ def decide_on_main(decide):
     if state.num_processes > 1:
         broadcast_object_list(value, from_process=0)
     return value[0]
+
+
+def end_processes() -> None:
+    """At the end of a run: close the process group (a gloo process that exits with it open can abort in its
+    teardown, failing a finished run). Only entry points call it: in-process callers may train again."""
+    import torch.distributed as dist
+
+    if dist.is_available() and dist.is_initialized():
+        dist.barrier()
+        dist.destroy_process_group()

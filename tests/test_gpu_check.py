@@ -1,0 +1,91 @@
+"""bench/gpu_check.py at the tiny scale on CPU: every phase of the GPU check, on one process and on two (torchrun,
+gloo) under DDP and FSDP2."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CHECK = str(ROOT / "bench" / "gpu_check.py")
+ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "TOKENIZERS_PARALLELISM": "false",
+       "OMP_NUM_THREADS": "1"}
+FIELDS = {"phase", "ok", "seconds", "generation_seconds", "peak_memory_bytes", "weights_changed_fraction", "error",
+          "world_size"}
+
+pytestmark = pytest.mark.slow
+
+
+def _check(out, *args, timeout=600):
+    result = subprocess.run([sys.executable, CHECK, "--scale", "tiny", "--output", str(out), *args], cwd=ROOT,
+                            env=ENV, capture_output=True, text=True, timeout=timeout)
+    records = json.loads((out / "gpu_check.json").read_text())
+    failed = [f"{r['phase']}: {r['error']}" for r in records if not r["ok"]]
+    assert result.returncode == 0 and not failed, (failed, result.stderr[-3000:])
+    return {r["phase"]: r for r in records}
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory):
+    """One tiny model and dataset for the three runs (`--work`: reused once complete)."""
+    return tmp_path_factory.mktemp("gpu-check-work")
+
+
+def test_one_process_runs_every_phase(tmp_path, work):
+    out = tmp_path / "check"
+    records = _check(out, "--work", str(work))
+    assert list(records) == ["build", "vision_10", "vision_40", "vision_160", "generate_text", "generate_image",
+                             "grpo_shell_text", "grpo_shell_image", "sft_lora", "sft_full", "grpo_full", "grpo_lora"]
+    for record in records.values():
+        assert FIELDS <= set(record) and record["world_size"] == 1
+    for count in (10, 40, 160):
+        details = records[f"vision_{count}"]["details"]
+        assert details["images"] == count and details["attention"] == "sdpa"
+        assert details["image_tokens"] == count * 16  # the tiny processor's 16 tokens per image
+    for modality, completions in (("text", 8), ("image", 8)):
+        generated = records[f"generate_{modality}"]
+        assert generated["details"]["completions"] == completions and generated["details"]["tokens_per_second"] > 0
+        step = records[f"grpo_shell_{modality}"]
+        details = step["details"]
+        # the paper config's precision and optimizer, completions capped and the cap recorded
+        assert (details["dtype"], details["reference_dtype"], details["optimizer"]) == (
+            "torch.float32", "torch.bfloat16", "Adafactor")
+        assert details["completion_cap"] == 8 and details["max_completion_length"] == 512
+        assert 0 < step["generation_seconds"] < step["seconds"]
+        assert details["extrapolated_seconds"] > details["train_step_seconds"]
+    for phase in ("sft_lora", "sft_full"):
+        assert records[phase]["weights_changed_fraction"] > 0.4, phase
+    for phase in ("sft_lora", "sft_full", "grpo_full", "grpo_lora"):
+        assert records[phase]["details"]["loaded_back"], phase
+    assert records["sft_lora"]["details"]["adapter_saved"] and records["sft_lora"]["details"]["trainable_dtype"] == (
+        "torch.float32")
+    table = (out / "gpu_check.md").read_text()
+    assert table.count("\n| ") == 13 and "capped at 8 tokens" in table and "(extrapolated)" in table
+
+
+@pytest.mark.parametrize("strategy", ["fsdp", "ddp"])
+def test_two_gloo_processes_run_the_training_phases(tmp_path, work, strategy):
+    out = tmp_path / "check"
+    phases = ["sft_lora", "sft_full", "grpo_full", "grpo_lora"] if strategy == "fsdp" else [
+        "grpo_shell_text", "sft_lora", "grpo_full"]
+    records = _check(out, "--work", str(work), "--processes", "2", "--strategy", strategy, "--phases", *phases)
+    assert [name for name in records if name != "build"] == phases
+    for phase in phases:
+        assert records[phase]["world_size"] == 2, phase
+        assert records[phase]["details"]["distributed"] == ("FSDP" if strategy == "fsdp" else "MULTI_CPU"), phase
+    for phase in set(phases) & {"sft_lora", "sft_full", "grpo_full", "grpo_lora"}:
+        assert records[phase]["details"]["loaded_back"], phase
+    assert records["sft_lora"]["weights_changed_fraction"] > 0.4
+
+
+def test_bad_options_are_refused_before_anything_runs(tmp_path):
+    for args, message in ((["--strategy", "fsdp"], "--strategy fsdp needs --processes 2"),
+                          (["--processes", "0"], "--processes must be at least 1"),
+                          (["--completion-cap", "0"], "--completion-cap must be at least 1")):
+        result = subprocess.run([sys.executable, CHECK, "--scale", "tiny", "--output", str(tmp_path / "out"), *args],
+                                cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2 and message in result.stderr
+        assert not (tmp_path / "out").exists()
