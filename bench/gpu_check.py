@@ -353,7 +353,8 @@ class TrainingPhases:
         spent = _time_generation(prepared[0])
         grpo.train(script_args, training_args, model_args, prepared)
         found = {"generation_seconds": spent[0], "weights_changed_fraction": _changed_fraction(prepared[0]),
-                 "distributed": prepared[0].accelerator.distributed_type.value}
+                 "distributed": prepared[0].accelerator.distributed_type.value,
+                 "optimizer": type(prepared[0].optimizer.optimizer).__name__}
         del prepared
         return {**found, **_loads_back(self._out(phase))}
 

@@ -85,7 +85,8 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(options.threads)
-    from grpo.train import build_trainer, parse_args, prepare_inputs
+    from grpo.train import build_trainer, parse_args
+    from training.inputs import prepare_inputs
 
     work = tempfile.mkdtemp(prefix="grpo-bench-")
     script_args, training_args, model_args = parse_args([

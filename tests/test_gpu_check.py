@@ -69,8 +69,8 @@ def test_one_process_runs_every_phase(tmp_path, work):
 @pytest.mark.parametrize("strategy", ["fsdp", "ddp"])
 def test_two_gloo_processes_run_the_training_phases(tmp_path, work, strategy):
     out = tmp_path / "check"
-    phases = ["sft_lora", "sft_full", "grpo_full", "grpo_lora"] if strategy == "fsdp" else [
-        "grpo_shell_text", "sft_lora", "grpo_full"]
+    # FSDP2: the sharded saves, full and LoRA, of both stages' code; DDP: a GRPO step as configured and SFT
+    phases = ["sft_lora", "grpo_full", "grpo_lora"] if strategy == "fsdp" else ["grpo_shell_text", "sft_lora"]
     records = _check(out, "--work", str(work), "--processes", "2", "--strategy", strategy, "--phases", *phases)
     assert [name for name in records if name != "build"] == phases
     for phase in phases:
@@ -79,13 +79,18 @@ def test_two_gloo_processes_run_the_training_phases(tmp_path, work, strategy):
     for phase in set(phases) & {"sft_lora", "sft_full", "grpo_full", "grpo_lora"}:
         assert records[phase]["details"]["loaded_back"], phase
     assert records["sft_lora"]["weights_changed_fraction"] > 0.4
+    for phase in set(phases) & {"grpo_full", "grpo_lora"}:  # the paper's optimizer steps the FSDP2 shards
+        assert records[phase]["details"]["optimizer"] == "Adafactor", phase
 
 
-def test_bad_options_are_refused_before_anything_runs(tmp_path):
+def test_bad_options_are_refused_before_anything_runs(tmp_path, capsys):
+    sys.path.insert(0, str(ROOT / "bench"))
+    import gpu_check
+
     for args, message in ((["--strategy", "fsdp"], "--strategy fsdp needs --processes 2"),
                           (["--processes", "0"], "--processes must be at least 1"),
                           (["--completion-cap", "0"], "--completion-cap must be at least 1")):
-        result = subprocess.run([sys.executable, CHECK, "--scale", "tiny", "--output", str(tmp_path / "out"), *args],
-                                cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
-        assert result.returncode == 2 and message in result.stderr
+        with pytest.raises(SystemExit) as exit_info:
+            gpu_check.main(["--scale", "tiny", "--output", str(tmp_path / "out"), *args])
+        assert exit_info.value.code == 2 and message in capsys.readouterr().err
         assert not (tmp_path / "out").exists()
