@@ -37,3 +37,13 @@ class OneLineErrors:
 
 class ArgumentParser(OneLineErrors, argparse.ArgumentParser):
     """argparse.ArgumentParser whose errors (and its subcommands' errors) are UsageError."""
+
+
+OUTPUT_DIR_FLAG = "--output-dir"
+OUTPUT_DIR_ALIASES = ("--output", "--out", "--output_dir")
+
+
+def add_output_dir(parser: argparse.ArgumentParser, **kwargs) -> argparse.Action:
+    """The output folder of a project command: `--output-dir`, with the other spellings in use accepted as
+    aliases (`--output`, `--out`, and TRL's `--output_dir`); parsed into `args.output_dir`."""
+    return parser.add_argument(OUTPUT_DIR_FLAG, *OUTPUT_DIR_ALIASES, dest="output_dir", **kwargs)

@@ -1,12 +1,12 @@
-"""`python -m data_gen --domain chess|shell --out DIR [...]`, `python -m data_gen verify DIR` and
-`python -m data_gen export DIR --out OUT` (the hub layout)."""
+"""`python -m data_gen --domain chess|shell --output-dir DIR [...]`, `python -m data_gen verify DIR` and
+`python -m data_gen export DIR --output-dir OUT` (the hub layout)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from common.cli import ArgumentParser, UsageError, report_error
+from common.cli import ArgumentParser, UsageError, add_output_dir, report_error
 from data_gen.errors import DataGenError
 
 
@@ -25,7 +25,7 @@ def _start_ply(text: str):
 def _generate_parser() -> ArgumentParser:
     p = ArgumentParser(prog="python -m data_gen", description="Generate a MET-Bench dataset (train/validation/test).")
     p.add_argument("--domain", required=True, help="chess or shell")
-    p.add_argument("--out", required=True, help="output folder (written atomically)")
+    add_output_dir(p, required=True, help="output folder (written atomically)")
     p.add_argument("--train", type=int, help="rows in train (default: the published size)")
     p.add_argument("--validation", type=int, help="rows in validation (default: the published size)")
     p.add_argument("--test", type=int, help="rows in test (default: the published size)")
@@ -56,7 +56,7 @@ def _export_parser() -> ArgumentParser:
     p = ArgumentParser(prog="python -m data_gen export",
                        description="Write a data_gen folder in the hub layout (full/{split}-*.parquet, PNG image_actions).")
     p.add_argument("path", help="a folder written by python -m data_gen")
-    p.add_argument("--out", required=True, help="output folder (written atomically)")
+    add_output_dir(p, required=True, help="output folder (written atomically)")
     p.add_argument("--rows-per-shard", type=int, help="rows per parquet file (default: about 20,000 images each)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
     return p
@@ -66,7 +66,7 @@ def _export(argv: list[str]) -> int:
     from data_gen.export import export_dataset
 
     args = _export_parser().parse_args(argv)
-    summary = export_dataset(args.path, args.out, overwrite=args.overwrite, rows_per_shard=args.rows_per_shard)
+    summary = export_dataset(args.path, args.output_dir, overwrite=args.overwrite, rows_per_shard=args.rows_per_shard)
     rows = ", ".join(f"{s} {n} ({len(summary['shards'][s])} shards)" for s, n in summary["rows"].items())
     print(f"wrote {summary['domain']} dataset to {summary['out']} in the hub layout (config full): {rows}")
     return 0
@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         from data_gen.generate import generate_dataset
 
         summary = generate_dataset(
-            args.domain, args.out, train=args.train, validation=args.validation, test=args.test,
+            args.domain, args.output_dir, train=args.train, validation=args.validation, test=args.test,
             num_actions=args.num_actions, seed=args.seed, images=args.images, image_size=args.image_size,
             pgn=args.pgn, start_ply=args.start_ply, num_proc=args.num_proc, overwrite=args.overwrite,
         )

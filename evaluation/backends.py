@@ -56,7 +56,9 @@ def build_backend(config: dict):
 
     import torch
 
-    model, processor = load_model_and_processor(config["model"], dtype=config.get("dtype") or "auto")
+    model, processor = load_model_and_processor(config["model"], dtype=config.get("dtype") or "auto",
+                                                revision=config.get("revision"),
+                                                trust_remote_code=config.get("trust_remote_code", False))
     if torch.cuda.is_available() and model.device.type == "cpu":
         model.to("cuda")
     return HFBackend(model, processor, batch_size=config["batch_size"])

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from common.cli import ArgumentParser, UsageError, report_error
+from common.cli import ArgumentParser, UsageError, add_output_dir, report_error
 from common.constants import DOMAINS, MODALITIES
 from data_gen.prompts import STYLES
 from evaluation.settings import DEFAULT_MAX_NEW_TOKENS, DEFAULT_STYLES, expand_settings
@@ -29,7 +29,7 @@ def build_parser() -> ArgumentParser:
 
     run = commands.add_parser("run", help="run the benchmark settings on a model")
     run.add_argument("--model", required=True, help="local folder or hub id (hf), or the served model name (openai)")
-    run.add_argument("--output", required=True, help="run folder")
+    add_output_dir(run, required=True, help="run folder")
     run.add_argument("--label", help="the model's name in the report (default: --model)")
     run.add_argument("--data", nargs="+", help="data_gen folders (one per domain, or a folder holding chess/ and "
                      "shell/); default: the official MET-Bench data")
@@ -53,6 +53,9 @@ def build_parser() -> ArgumentParser:
     run.add_argument("--request-seed", type=_seed, default=0,
                      help="seed sent with each request (openai backend; 'none' for a server that refuses the field)")
     run.add_argument("--dtype", default="auto", help="model dtype for the hf backend")
+    run.add_argument("--revision", help="hub revision (branch, tag or commit) of --model for the hf backend")
+    run.add_argument("--trust-remote-code", action="store_true",
+                     help="run the model repository's own code (hf backend; only for a model you trust)")
     run.add_argument("--few-shot-seed", type=int, default=0)
     run.add_argument("--no-progress", action="store_true")
 
@@ -89,11 +92,14 @@ def build_config(args: argparse.Namespace) -> dict:
     )
     if not settings:
         raise UsageError("no setting left: fen-trace is chess-only")
+    if args.backend != "hf" and (args.revision or args.trust_remote_code):
+        flag = "--revision" if args.revision else "--trust-remote-code"
+        raise UsageError(f"{flag} applies to the hf backend (the server loads the model itself)")
     base_url = args.base_url or (DEFAULT_OPENAI_URL if args.backend == "openai" else None)
     return {
         "model": args.model,
         "label": args.label,
-        "output": args.output,
+        "output": args.output_dir,
         "data": [str(path) for path in args.data] if args.data else None,
         "split": args.split,
         "limit": args.limit,
@@ -105,6 +111,8 @@ def build_config(args: argparse.Namespace) -> dict:
         "concurrency": args.concurrency,
         "request_seed": args.request_seed,
         "dtype": args.dtype,
+        "revision": args.revision,
+        "trust_remote_code": args.trust_remote_code,
         "few_shot_seed": args.few_shot_seed,
         "progress": not args.no_progress,
         "settings": {key: setting.to_dict() for key, setting in settings.items()},
@@ -121,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             summary = runner.run(build_config(args), resume=args.resume)
             failed = sum(entry.get("errors", 0) for key, entry in summary.items() if key != "baselines")
-            print(f"wrote {args.output}/summary.json and report.md")
+            print(f"wrote {args.output_dir}/summary.json and report.md")
             if failed:
                 print(f"error: {failed} examples failed; run again with --resume to retry them", file=sys.stderr)
                 return 1
@@ -129,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
             from evaluation.represent import run as represent
 
             document = represent(args)
-            print(f"wrote {args.output}/representations.json ({document['count']} trajectories, "
+            print(f"wrote {args.output_dir}/representations.json ({document['count']} trajectories, "
                   f"{len(document['layers'])} layers, {document['seconds']:.0f} s)")
         elif args.command == "rescore":
             runner.rescore(args.dir)

@@ -1,6 +1,6 @@
 """`python -m evaluation represent`: where a model's text and image representations of the same trajectories part.
 
-    python -m evaluation represent --model M --data D --domain shell --limit 200 --output DIR
+    python -m evaluation represent --model M --data D --domain shell --limit 200 --output-dir DIR
 
 Writes to DIR: `representations.json` (one record per layer), `vectors.npz` (the pooled matrices, rows paired in
 the records' order), `cka_by_layer.png`, `pca_layer_<k>.png` for a few layers and `probe_transfer.png`. The
@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from common.cli import add_output_dir
 from common.files import write_json
 
 OUTPUT_FILES = ("representations.json", "vectors.npz", "cka_by_layer.png", "probe_transfer.png")
@@ -37,7 +38,7 @@ def add_parser(commands) -> None:
                         "default: the official MET-Bench data")
     parser.add_argument("--domain", required=True, choices=("shell", "chess"))
     parser.add_argument("--limit", type=int, default=200, help="trajectories (official selection rule)")
-    parser.add_argument("--output", required=True, help="folder for the outputs")
+    add_output_dir(parser, required=True, help="folder for the outputs")
     parser.add_argument("--split", default="test")
     parser.add_argument("--num-actions", type=int, default=10, dest="num_actions")
     parser.add_argument("--batch-size", type=int, default=16)
@@ -55,9 +56,9 @@ def _check(args) -> None:
         raise RepresentError("--num-actions must be at least 1")
     if args.batch_size < 1:
         raise RepresentError("--batch-size must be at least 1")
-    out = Path(args.output)
+    out = Path(args.output_dir)
     if out.exists() and not out.is_dir():
-        raise RepresentError(f"--output {out} is a file, not a folder")
+        raise RepresentError(f"--output-dir {out} is a file, not a folder")
     present = [name for name in OUTPUT_FILES if (out / name).exists()]
     if present and not args.overwrite:
         raise RepresentError(f"{out} already holds {present[0]}; pass --overwrite or choose another --output")
@@ -129,7 +130,7 @@ def run(args) -> dict:
                            progress=not args.no_progress)
     meta = {"model": args.model, "data": args.data, "domain": args.domain, "split": args.split,
             "num_actions": args.num_actions, "count": len(rows), "seed": args.seed}
-    return write_outputs(Path(args.output), result, meta, layers_for_pca, time.perf_counter() - started)
+    return write_outputs(Path(args.output_dir), result, meta, layers_for_pca, time.perf_counter() - started)
 
 
 def summary_document(result, meta: dict, seconds: float | None = None) -> dict:

@@ -16,7 +16,7 @@ from evaluation.responses import ResponseFileError, ResponseStore
 from evaluation.settings import DEFAULT_MAX_NEW_TOKENS, FEW_SHOT_COUNT, PERCEPTION_MAX_NEW_TOKENS, Setting, file_stem
 
 # Flags that define what a run measures; resuming with other values would mix two runs in one folder.
-IDENTITY_KEYS = ("model", "data", "split", "settings", "limit", "max_new_tokens", "few_shot_seed")
+IDENTITY_KEYS = ("model", "revision", "data", "split", "settings", "limit", "max_new_tokens", "few_shot_seed")
 
 
 class EvaluationError(Exception):
@@ -201,11 +201,16 @@ class SettingRun:
         self.max_new_tokens = setting.max_new_tokens or config.get("max_new_tokens") or DEFAULT_MAX_NEW_TOKENS
 
     def run(self) -> int:
+        """Generate the examples without a finished response; one progress bar for the setting, named by its key."""
+        from tqdm.auto import tqdm
+
         finished = self.store.finished()
         pending = [i for i in range(len(self.rows)) if i not in finished]
         chunk = getattr(self.backend, "chunk_size", 64)
-        for start in range(0, len(pending), chunk):
-            self._run_chunk(pending[start : start + chunk])
+        with tqdm(total=len(pending), desc=self.key, unit="ex",
+                  disable=not self.config.get("progress", True)) as self.bar:
+            for start in range(0, len(pending), chunk):
+                self._run_chunk(pending[start : start + chunk])
         return len(pending)
 
     def _base_record(self, index: int, row: dict) -> dict:
@@ -235,6 +240,7 @@ class SettingRun:
             failed = self._perceive(rows, extras)
             if failed:
                 self.store.append([dict(self._base_record(i, rows[i]), finished=False, error=failed[i]) for i in failed])
+                self.bar.update(len(failed))
                 indices = [i for i in indices if i not in failed]
         prompts = []
         for i in indices:
@@ -272,10 +278,9 @@ class SettingRun:
                                   truncated=None if cut is None else bool(cut))
                 records.append(record)
             self.store.append(records)
+            self.bar.update(len(records))
 
-        self.backend.generate(
-            prompts, max_new_tokens=self.max_new_tokens, on_batch=save, progress=self.config.get("progress", True)
-        )
+        self.backend.generate(prompts, max_new_tokens=self.max_new_tokens, on_batch=save, progress=False)
 
     def _perceive(self, rows: dict[int, dict], extras: dict[int, dict]) -> dict[int, str]:
         """Read every image action back as text; returns {index: error} for rows whose perception failed."""
@@ -295,9 +300,9 @@ class SettingRun:
             digests = list(wanted)
             prompts = [build_perception_prompt(domain, wanted[d]) for d in digests]
             limit = min(PERCEPTION_MAX_NEW_TOKENS, self.max_new_tokens)
-            answers = self.backend.generate(
-                prompts, max_new_tokens=limit, progress=self.config.get("progress", True)
-            )
+            self.bar.set_postfix_str("reading the action images")
+            answers = self.backend.generate(prompts, max_new_tokens=limit, progress=False)
+            self.bar.set_postfix_str("")
             self.perceived.update(zip(digests, answers))
         failed = {}
         for i, row in rows.items():

@@ -1,10 +1,10 @@
-"""`python -m models tiny --family gemma3 --size test --out DIR`: build a tiny offline VLM."""
+"""`python -m models tiny --family gemma3 --size test --output-dir DIR`: build a tiny offline VLM."""
 
 from __future__ import annotations
 
 import sys
 
-from common.cli import ArgumentParser, UsageError, report_error
+from common.cli import ArgumentParser, UsageError, add_output_dir, report_error
 from common.constants import TINY_FAMILIES, TINY_SIZES
 
 
@@ -14,7 +14,7 @@ def _parser() -> ArgumentParser:
     tiny = commands.add_parser("tiny", help="build a tiny random-weight VLM of a real family")
     tiny.add_argument("--family", choices=TINY_FAMILIES, default="gemma3")
     tiny.add_argument("--size", choices=TINY_SIZES, default="test")
-    tiny.add_argument("--out", required=True, help="folder to write (reused if already complete)")
+    add_output_dir(tiny, required=True, help="folder to write (reused if already complete)")
     tiny.add_argument("--seed", type=int, default=0)
     return parser
 
@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
         from models.tiny import build_tiny_model
 
-        folder = build_tiny_model(args.out, family=args.family, size=args.size, seed=args.seed)
+        folder = build_tiny_model(args.output_dir, family=args.family, size=args.size, seed=args.seed)
     except (UsageError, ValueError, OSError) as error:
         return report_error(error)
     print(folder)

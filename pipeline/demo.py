@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from common.cli import ArgumentParser, UsageError, report_error
+from common.cli import ArgumentParser, UsageError, add_output_dir, report_error
 from common.files import write_json
 from pipeline.config import ConfigError, load_config, setting_key
 from pipeline.stages import Paths, StageError, describe
@@ -31,7 +31,7 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("--config", required=True, help="demo recipe (YAML)")
     parser.add_argument("--force", action="store_true", help="redo every stage")
     parser.add_argument("--seed", type=int, help="override the recipe's seed (data, model and training)")
-    parser.add_argument("--output-dir", help="override the recipe's output_dir")
+    add_output_dir(parser, help="override the recipe's output_dir")
     return parser
 
 

@@ -73,7 +73,7 @@ def evaluate(config: dict, paths: Paths, model_dir: Path, stage: str) -> dict:
     if out.exists():
         shutil.rmtree(out)
     ev = config["evaluation"]
-    argv = ["run", "--model", str(model_dir), "--output", str(out),
+    argv = ["run", "--model", str(model_dir), "--output-dir", str(out),
             "--label", f"tiny {stage} (trained on {config['trained_modality']})",
             "--data", str(paths.data), "--domains", config["domain"], "--modalities", *ev["modalities"],
             "--prompt", "chain-of-thought", "--num-actions", str(config["data"]["num_actions"]),

@@ -9,13 +9,13 @@ recipe's own seed is its main folder). Then `report.md`, `table.png` and `summar
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import sys
 import time
 from pathlib import Path
 
+from common.cli import ArgumentParser, UsageError, add_output_dir, report_error
 from pipeline.config import ConfigError, load_config, setting_key
 
 DEFAULT_CONFIGS = ("configs/demo.yaml", "configs/demo_shell_image.yaml", "configs/demo_chess_text.yaml",
@@ -24,15 +24,10 @@ SETTINGS = ("shell-text", "shell-image", "chess-text", "chess-image")
 SEED_SETTING = "shell-text"
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise ConfigError(message)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m pipeline.table", description=__doc__.splitlines()[0])
+def build_parser() -> ArgumentParser:
+    parser = ArgumentParser(prog="python -m pipeline.table", description=__doc__.splitlines()[0])
     parser.add_argument("--configs", nargs="+", default=list(DEFAULT_CONFIGS), help="demo recipes, one per setting")
-    parser.add_argument("--output-dir", default="runs/table")
+    add_output_dir(parser, default="runs/table")
     parser.add_argument("--seeds", nargs="+", type=int, default=[],
                         help=f"seeds of the {SEED_SETTING} runs (default: the recipe's own seed)")
     parser.add_argument("--force", action="store_true", help="redo every stage of every setting")
@@ -125,9 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         plan(args.configs, args.output_dir, args.seeds)  # every recipe checked before the first one runs
-    except ConfigError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+    except (ConfigError, UsageError) as error:
+        return report_error(error)
     try:
         run(args.configs, args.output_dir, args.seeds, force=args.force)
     except (StageError, DataGenError) as error:
