@@ -41,7 +41,7 @@ bench: install
 	$(PY) bench/grpo_overhead_bench.py
 
 gpu-check: install
-	$(PY) bench/gpu_check.py --output runs/gpu_check
+	$(PY) bench/gpu_check.py --output-dir runs/gpu_check
 
 clean:
 	rm -rf runs/demo runs/table .cache

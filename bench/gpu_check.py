@@ -1,8 +1,8 @@
 """Do the paper's runs fit and run on this GPU, and how fast? One command, nothing downloaded.
 
-    python bench/gpu_check.py --output runs/gpu_check                   # Gemma 3 4B IT's architecture, one GPU
-    python bench/gpu_check.py --scale tiny --output runs/gpu_check_tiny # the same phases, tiny model, CPU
-    python bench/gpu_check.py --scale tiny --processes 2 --strategy fsdp --output runs/gpu_check_fsdp
+    python bench/gpu_check.py --output-dir runs/gpu_check                   # Gemma 3 4B IT's architecture, one GPU
+    python bench/gpu_check.py --scale tiny --output-dir runs/gpu_check_tiny # the same phases, tiny model, CPU
+    python bench/gpu_check.py --scale tiny --processes 2 --strategy fsdp --output-dir runs/gpu_check_fsdp
 
 The model has random weights and Gemma 3 4B IT's real architecture (models/architectures/gemma-3-4b-it.json: 4.3B
 parameters, 896 px images of 256 tokens), with a locally trained tokenizer padded to the real vocabulary. Phases,
@@ -45,6 +45,8 @@ if str(ROOT) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(ROOT))
 
 import torch  # noqa: E402
+
+from common.cli import add_output_dir  # noqa: E402
 
 ARCHITECTURE = "gemma-3-4b-it"
 VISION_COUNTS = (10, 40, 160)
@@ -455,7 +457,7 @@ def _device_name() -> str:
 # -- running ------------------------------------------------------------------------------------------------------
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--output", default="runs/gpu_check", help="folder for gpu_check.json and gpu_check.md")
+    add_output_dir(parser, default="runs/gpu_check", help="folder for gpu_check.json and gpu_check.md")
     parser.add_argument("--scale", choices=sorted(SCALES), default="full",
                         help="full: Gemma 3 4B IT's architecture (a GPU); tiny: the tiny test model (CPU)")
     parser.add_argument("--processes", type=int, default=1, help="processes for the training phases (torchrun)")
@@ -482,7 +484,7 @@ def parse_args(argv=None):
 
 def _training_in_workers(args, phases: list[str]) -> list[dict]:
     command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", str(args.processes),
-               str(Path(__file__).resolve()), "--worker", "--output", args.output, "--scale", args.scale,
+               str(Path(__file__).resolve()), "--worker", "--output-dir", args.output_dir, "--scale", args.scale,
                "--processes", str(args.processes), "--strategy", args.strategy,
                "--completion-cap", str(SCALES[args.scale].completion_cap), "--phases", *phases]
     if args.work:
@@ -497,11 +499,11 @@ def _training_in_workers(args, phases: list[str]) -> list[dict]:
         os.killpg(process.pid, signal.SIGKILL)
         _, stderr = process.communicate()
         ended = f"no result after {WORKER_TIMEOUT[args.scale]} s (a hang)"
-    path = Path(args.output) / WORKER_RECORDS
+    path = Path(args.output_dir) / WORKER_RECORDS
     records = json.loads(path.read_text()) if path.is_file() else []
     done = {r["phase"] for r in records}
     last = (stderr.strip().splitlines() or [""])[-1]
-    with open(Path(args.output) / "gpu_check.log", "a") as log:
+    with open(Path(args.output_dir) / "gpu_check.log", "a") as log:
         log.write(f"--- torchrun workers ({ended})\n{stderr[-20000:]}\n")
     for phase in phases:  # a phase the workers never reported: the processes died or hung in it
         if phase not in done:
@@ -515,7 +517,7 @@ def _training_in_workers(args, phases: list[str]) -> list[dict]:
 def main(argv=None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    output = Path(args.output)
+    output = Path(args.output_dir)
     output.mkdir(parents=True, exist_ok=True)
     inputs = Inputs(output, args.scale, Path(args.work) if args.work else None)
     phases = [p for p in PHASES if args.phases is None or p in args.phases]
