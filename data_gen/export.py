@@ -1,4 +1,4 @@
-"""`python -m data_gen export DIR --out OUT`: a data_gen folder in the layout of the MET-Bench hub repositories.
+"""`python -m data_gen export DIR --output-dir OUT`: a data_gen folder in the layout of the MET-Bench hub repositories.
 
 The hub layout is what the authors' evaluator reads: config `full`, one set of parquet shards per split
 (`full/{split}-00000-of-0000N.parquet`), `image_actions` a sequence of `datasets.Image` holding PNG bytes, and a
@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import uuid
 from pathlib import Path
+
+from common.files import replacing_folder
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 IMAGES_PER_SHARD = 20_000  # at 448 px, some tens to a few hundred MB per shard
@@ -93,7 +93,7 @@ def export_dataset(path: str | os.PathLike, out: str | os.PathLike, *, overwrite
     if not path.is_dir() or not _is_our_folder(str(path)):
         raise DataGenError(f"{path} is not a dataset folder written by data_gen (no dataset_dict.json)")
     if out.resolve() == path.resolve() or path.resolve() in out.resolve().parents:
-        raise DataGenError(f"--out {out} must lie outside the dataset folder {path}")
+        raise DataGenError(f"--output-dir {out} must lie outside the dataset folder {path}")
     if out.exists() and not overwrite:
         raise DataGenError(f"output {out} already exists (pass --overwrite to replace it)")
     if rows_per_shard is not None and (not isinstance(rows_per_shard, int) or rows_per_shard < 1):
@@ -104,10 +104,9 @@ def export_dataset(path: str | os.PathLike, out: str | os.PathLike, *, overwrite
     size = meta.get("image_size") or DEFAULT_IMAGE_SIZE
 
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
     summary = {"domain": domain, "out": str(out), "rows": {}, "shards": {}}
-    try:
-        (tmp / "full").mkdir(parents=True)
+    with replacing_folder(out) as tmp:
+        (tmp / "full").mkdir()
         for split, ds in list(splits.items()):
             if len(ds) == 0:  # datasets cannot load a split with no rows from parquet: it is left out
                 del splits[split]
@@ -117,14 +116,4 @@ def export_dataset(path: str | os.PathLike, out: str | os.PathLike, *, overwrite
             summary["shards"][split] = _write_split(ds, domain, size, tmp / "full", split, per_shard)
             summary["rows"][split] = len(ds)
         (tmp / "README.md").write_text(_readme(domain, list(splits), meta), encoding="utf-8")
-        if out.exists():
-            old = out.parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
     return summary

@@ -8,15 +8,14 @@ import itertools
 import json
 import multiprocessing
 import os
-import shutil
 import time
-import uuid
 from pathlib import Path
 from typing import Iterator
 
 import datasets
 import pyarrow as pa
 
+from common.files import replacing_folder
 from data_gen import shell
 from data_gen.chess_games import per_square_agreement
 from data_gen.content_hash import dataset_content_hash
@@ -184,27 +183,19 @@ def _write_empty_split(folder: Path, ds: datasets.Dataset) -> None:
 
 
 def _write_atomically(dataset_dict: datasets.DatasetDict, out: Path, metadata: dict, overwrite: bool) -> None:
-    tmp = out.parent / f".{out.name}.tmp-{uuid.uuid4().hex[:8]}"
     bars_were_off = datasets.utils.are_progress_bars_disabled()
     datasets.disable_progress_bars()
     try:
-        dataset_dict.save_to_disk(str(tmp))
-        for split, ds in dataset_dict.items():
-            if len(ds) == 0:
-                _write_empty_split(tmp / split, ds)
-        (tmp / METADATA_FILE).write_text(json.dumps(metadata, indent=2, sort_keys=True) + "\n")
-        if out.exists():
-            old = out.parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
+        with replacing_folder(out) as tmp:
+            tmp.rmdir()  # save_to_disk makes the folder itself
+            dataset_dict.save_to_disk(str(tmp))
+            for split, ds in dataset_dict.items():
+                if len(ds) == 0:
+                    _write_empty_split(tmp / split, ds)
+            (tmp / METADATA_FILE).write_text(json.dumps(metadata, indent=2, sort_keys=True) + "\n")
     finally:
         if not bars_were_off:
             datasets.enable_progress_bars()
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def generate_dataset(domain: str, out: str | os.PathLike, *, train: int | None = None,

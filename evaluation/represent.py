@@ -9,14 +9,13 @@ analysis itself is `inference.representations`; this module selects the data, lo
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from common.cli import add_output_dir
-from common.files import write_json
+from common.files import replacing, write_json
 
 OUTPUT_FILES = ("representations.json", "vectors.npz", "cka_by_layer.png", "probe_transfer.png")
 POOLING_TEXT = {
@@ -162,9 +161,8 @@ def _save_npz(path: Path, result) -> None:
     arrays["labels"] = result.state.labels
     arrays["label_mask"] = result.state.mask
     arrays["example_ids"] = np.array(result.example_ids)
-    temporary = path.with_name(f".{path.stem}.tmp.npz")
-    np.savez_compressed(temporary, **arrays)
-    os.replace(temporary, path)
+    with replacing(path) as temporary:
+        np.savez_compressed(temporary, **arrays)
 
 
 def write_outputs(out: Path, result, meta: dict, layers_for_pca: list[int], seconds: float | None = None) -> dict:

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import torch
+
+from common.files import replacing_folder
 
 ARCHITECTURES = Path(__file__).resolve().parent / "architectures"
 COMPLETE_MARKER = "full_size_model_complete"
@@ -108,8 +108,7 @@ def build_full_size_model(out_dir: str | os.PathLike, name: str = "gemma-3-4b-it
     tokenizer = build_tokenizer(name, seed=seed)
     config = build_config(name, tokenizer, num_layers=num_layers)
     folder.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    try:
+    with replacing_folder(folder) as staging:
         torch.manual_seed(seed)
         with torch.device(device or "cpu"):
             model = AutoModelForImageTextToText.from_config(config, dtype=dtype)
@@ -119,9 +118,4 @@ def build_full_size_model(out_dir: str | os.PathLike, name: str = "gemma-3-4b-it
         del model
         build_processor(name, tokenizer).save_pretrained(staging)
         (staging / COMPLETE_MARKER).write_text(wanted)
-        if folder.exists():
-            shutil.rmtree(folder)
-        staging.rename(folder)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     return folder

@@ -9,8 +9,6 @@ to read a move from, so `image_size` and (for Gemma 3) `image_tokens` are argume
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +27,7 @@ from transformers.models.qwen2_vl.image_processing_pil_qwen2_vl import Qwen2VLIm
 from transformers.models.smolvlm.image_processing_pil_smolvlm import SmolVLMImageProcessorPil
 
 from common.constants import TINY_FAMILIES as FAMILIES
+from common.files import replacing_folder
 from common.constants import TINY_SIZES as SIZES
 from models.corpus import PHRASES, build_corpus
 from models.processors import (
@@ -409,12 +408,6 @@ def build_tiny_model(out_dir: str | os.PathLike, family: str = "gemma3", size: s
             )
         return folder
     folder.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    try:
+    with replacing_folder(folder) as staging:
         _write(staging, family, size, seed, image)
-        if folder.exists():
-            shutil.rmtree(folder)
-        staging.rename(folder)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     return folder

@@ -9,13 +9,13 @@ recipe's own seed is its main folder). Then `report.md`, `table.png` and `summar
 
 from __future__ import annotations
 
-import json
 import statistics
 import sys
 import time
 from pathlib import Path
 
 from common.cli import ArgumentParser, UsageError, add_output_dir, report_error
+from common.files import write_json
 from pipeline.config import ConfigError, load_config, setting_key
 
 DEFAULT_CONFIGS = ("configs/demo.yaml", "configs/demo_shell_image.yaml", "configs/demo_chess_text.yaml",
@@ -106,9 +106,7 @@ def run(config_paths: list[str], output_dir: str, seeds: list[int], force: bool 
                            "spread": seed_spread(list(seed_runs.values()))}
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(result, indent=2))
-    tmp.replace(out / "summary.json")
+    write_json(out / "summary.json", result)
     write_table(out, result, {key: _without_private(config) for key, config in configs.items()})
     return result
 

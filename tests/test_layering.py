@@ -56,3 +56,18 @@ def test_shared_constants_are_declared_once():
     for name in ("MODALITIES", "TINY_FAMILIES", "TINY_SIZES"):
         assert declarations[name] == ["common/constants.py"], name
     assert "FAMILIES" not in declarations and "SIZES" not in declarations
+
+
+def test_files_are_replaced_in_one_place():
+    """Atomic writes go through common.files (a temporary sibling, then os.replace); no other module renames."""
+    offenders = []
+    for path in ROOT.glob("*/*.py"):
+        if path.parts[-2] not in PROJECT | {"bench"} or path.name == "files.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr in ("replace", "rename") and isinstance(
+                    node.value, ast.Name) and node.value.id == "os":
+                offenders.append(str(path.relative_to(ROOT)))
+            if isinstance(node, ast.Attribute) and node.attr == "rename":
+                offenders.append(str(path.relative_to(ROOT)))  # a folder staged and renamed by hand
+    assert offenders == []
