@@ -8,6 +8,7 @@ import itertools
 import json
 import multiprocessing
 import os
+import signal
 import time
 from pathlib import Path
 from typing import Iterator
@@ -69,20 +70,37 @@ def _check_args(domain, sizes, num_actions, images, image_size, pgn, start_ply, 
         check_pgn_path(pgn)
 
 
+def _ignore_interrupts() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @contextlib.contextmanager
 def _worker_pool(num_proc: int):
     """A fork pool that is shut down with close() and join(), never terminate().
 
     terminate() with results still in flight can deadlock: the pool's result thread stops reading, a worker
     blocks writing its result into the full pipe while holding the queue's lock, and terminate() waits for that
-    lock forever (seen at 64 workers on tiny data). close() and join() let the queued tasks finish instead.
+    lock forever (seen at 64 workers on tiny data). close() and join() let the queued tasks finish instead, so
+    callers keep only a few tasks queued (`_in_order`). The workers ignore Ctrl-C, which reaches the whole
+    process group: a worker it killed would never report its task, and join() would wait for it forever.
     """
-    pool = multiprocessing.get_context("fork").Pool(num_proc)
+    pool = multiprocessing.get_context("fork").Pool(num_proc, initializer=_ignore_interrupts)
     try:
         yield pool
     finally:
         pool.close()
         pool.join()
+
+
+def _in_order(pool, function, tasks, in_flight: int) -> Iterator:
+    """function(task) for each task, run by the pool's workers and yielded in task order, with at most
+    `in_flight` tasks queued or running: a caller that stops early (or is interrupted) waits for those only."""
+    tasks = iter(tasks)
+    pending = collections.deque(pool.apply_async(function, (task,)) for task in itertools.islice(tasks, in_flight))
+    while pending:
+        result = pending.popleft().get()
+        pending.extend(pool.apply_async(function, (task,)) for task in itertools.islice(tasks, 1))
+        yield result
 
 
 def _random_candidates(domain, seed, num_actions, start_ply, num_proc, total, max_draws) -> Iterator[tuple | None]:
@@ -96,15 +114,16 @@ def _random_candidates(domain, seed, num_actions, start_ply, num_proc, total, ma
     def tasks(begin: int, end: int, step: int) -> list[tuple]:
         return [(domain, seed, b, min(b + step, end), *args) for b in range(begin, end, step)]
 
+    in_flight = 2 * num_proc
     with _worker_pool(num_proc) as pool:
-        pending = collections.deque(pool.apply_async(make_chunk, (t,)) for t in tasks(0, min(total, max_draws), _CHUNK))
         drawn = min(total, max_draws)
-        while pending:
-            yield from pending.popleft().get()
-            if not pending and drawn < max_draws:
-                end = min(drawn + num_proc * _EXTRA_CHUNK, max_draws)
-                pending.extend(pool.apply_async(make_chunk, (t,)) for t in tasks(drawn, end, _EXTRA_CHUNK))
-                drawn = end
+        for chunk in _in_order(pool, make_chunk, tasks(0, drawn, _CHUNK), in_flight):
+            yield from chunk
+        while drawn < max_draws:
+            end = min(drawn + num_proc * _EXTRA_CHUNK, max_draws)
+            for chunk in _in_order(pool, make_chunk, tasks(drawn, end, _EXTRA_CHUNK), in_flight):
+                yield from chunk
+            drawn = end
 
 
 def _collect(candidates, sizes: dict) -> tuple[dict, int, set]:
@@ -139,7 +158,7 @@ def _embed_images(domain, size, action_lists, num_proc) -> list[list[dict]]:
         chunks = map(_embed_chunk, tasks)
         return list(itertools.chain.from_iterable(chunks))
     with _worker_pool(num_proc) as pool:
-        return list(itertools.chain.from_iterable(pool.imap(_embed_chunk, tasks)))
+        return list(itertools.chain.from_iterable(_in_order(pool, _embed_chunk, tasks, 2 * num_proc)))
 
 
 def _build_split(domain, split, items, images, image_size, num_proc) -> datasets.Dataset:

@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -62,3 +63,32 @@ def test_many_workers_on_tiny_data_finish_every_time(tmp_path):
         "    print(summary['rows'])\n", timeout=180)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.splitlines() == ["{'train': 5, 'validation': 1, 'test': 1}"] * 3
+
+
+def test_ctrl_c_stops_a_run_with_its_workers_and_writes_nothing(tmp_path):
+    """Ctrl-C reaches the whole process group: the run must stop at once, not wait for a task no worker returns."""
+    import psutil
+
+    out = tmp_path / "interrupted"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "data_gen", "--domain", "chess", "--output-dir", str(out), "--train", "100000",
+         "--validation", "10", "--test", "10", "--num-proc", "2"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        parent, workers = psutil.Process(process.pid), []
+        for _ in range(1200):  # until both workers are drawing
+            workers = parent.children()
+            if len(workers) == 2 or process.poll() is not None:
+                break
+            time.sleep(0.05)
+        assert len(workers) == 2, "the worker pool never started"
+        os.killpg(process.pid, signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.communicate()
+        pytest.fail("still running 60 s after Ctrl-C: the worker pool hung")
+    assert process.returncode == 130 and stderr.strip().splitlines()[-1] == "error: interrupted; nothing was written"
+    assert list(tmp_path.iterdir()) == []  # no dataset and no staging folder
+    for worker in workers:
+        assert not worker.is_running() or worker.status() == psutil.STATUS_ZOMBIE
