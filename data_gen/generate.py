@@ -205,6 +205,7 @@ def _write_atomically(dataset_dict: datasets.DatasetDict, out: Path, metadata: d
     bars_were_off = datasets.utils.are_progress_bars_disabled()
     datasets.disable_progress_bars()
     try:
+        out.parent.mkdir(parents=True, exist_ok=True)
         with replacing_folder(out) as tmp:
             tmp.rmdir()  # save_to_disk makes the folder itself
             dataset_dict.save_to_disk(str(tmp))
@@ -233,8 +234,9 @@ def generate_dataset(domain: str, out: str | os.PathLike, *, train: int | None =
     out = Path(out)
     if out.exists() and not overwrite:
         raise DataGenError(f"output {out} already exists (pass --overwrite to replace it)")
-    if not out.parent.is_dir():
-        raise DataGenError(f"parent folder of {out} does not exist")
+    folder = next((parent for parent in out.parents if parent.exists()), None)  # missing ones are made at the end
+    if folder is not None and not folder.is_dir():
+        raise DataGenError(f"cannot write {out}: {folder} is a file, not a folder")
     total = sum(sizes.values())
     if num_proc is None:
         num_proc = 1 if total * num_actions < 20_000 else min(os.cpu_count() or 1, 8)

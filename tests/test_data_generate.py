@@ -146,3 +146,12 @@ def test_verify_catches_a_wrong_state(tmp_path):
     datasets.DatasetDict({"train": bad, "validation": ds["validation"], "test": ds["test"]}).save_to_disk(str(tmp_path / "b"))
     with pytest.raises(DataGenError, match="shell-train-000001"):
         verify_dataset(str(tmp_path / "b"), domain="shell")
+
+
+def test_missing_parent_folders_are_made_and_a_file_in_the_way_is_refused(tmp_path):
+    summary = generate_dataset("shell", tmp_path / "a" / "b" / "s", train=5, validation=1, test=1, num_proc=1)
+    assert summary["rows"]["train"] == 5 and (tmp_path / "a" / "b" / "s" / "data_gen.json").is_file()
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(DataGenError, match="is a file, not a folder"):
+        generate_dataset("shell", tmp_path / "file" / "s", train=5, validation=1, test=1, num_proc=1)
+    assert (tmp_path / "file").read_text() == "x"
