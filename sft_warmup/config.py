@@ -32,6 +32,9 @@ class ScriptArguments(TrainingScriptArguments):
                 "correct, learned on prompts in `modality`, image or mixed)"})
     self_text_max_new_tokens: int = field(default=256, metadata={"help": "decoding budget of the self_text answers"})
     self_text_batch_size: int = field(default=32, metadata={"help": "decoding batch size of the self_text answers"})
+    trainable: str = field(default="all", metadata={
+        "help": "all, or vision: train only the vision tower and projector (prompts without images then behave "
+                "exactly as before; full weights, not with use_peft)"})
     num_actions: int = field(default=10, metadata={"help": "actions per demonstration (rows are truncated)"})
     num_demonstrations: int = field(default=1000, metadata={"help": "unique training prefixes to demonstrate"})
     # One default for every modality: writing each action out before its new state is the same habit on text
@@ -69,6 +72,8 @@ class ScriptArguments(TrainingScriptArguments):
             raise UsageError("targets self_text is a tracking stage; the perception task has its own targets")
         if self.targets == "self_text" and self.modality == "text":
             raise UsageError("targets self_text distils text answers into image prompts: set modality image or mixed")
+        if self.trainable not in ("all", "vision"):
+            raise UsageError(f"trainable must be all or vision, got {self.trainable!r}")
         if self.self_text_max_new_tokens < 1 or self.self_text_batch_size < 1:
             raise UsageError("self_text_max_new_tokens and self_text_batch_size must be >= 1")
         if self.demo_style not in DEMO_STYLES:

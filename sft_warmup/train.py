@@ -121,6 +121,12 @@ def build_trainer(script_args, training_args, model_args, dataset_path: str | No
     else:
         dataset = build_dataset(script_args, dataset_path)
         model, processor = load_model(model_args, training_args)
+    if script_args.trainable != "all":
+        from models.trainable import set_trainable
+
+        if model_args.use_peft:
+            raise UsageError(f"trainable: {script_args.trainable} trains full weights; it does not combine with use_peft")
+        set_trainable(model, script_args.trainable)
     trainer = SFTTrainer(model=model, args=training_args, train_dataset=dataset, processing_class=processor,
                          peft_config=lora_config_from_args(model_args),
                          optimizer_cls_and_kwargs=optimizer_cls_and_kwargs(training_args))

@@ -150,3 +150,27 @@ def test_sft_trains_on_batches_mixed_per_trajectory(tiny_gemma3_dir, shell_datas
                           "--mix_per", "trajectory", "--max_steps", "4")) == 0
     state = json.loads((out / "trainer_state.json").read_text())
     assert state["global_step"] == 4 and all("loss" in e for e in state["log_history"] if "step" in e and "loss" in e)
+
+
+@pytest.mark.slow
+def test_vision_only_training_leaves_every_language_model_weight_as_it_was(tiny_gemma3_dir, shell_dataset_dir,
+                                                                          tmp_path):
+    from safetensors.torch import load_file
+
+    from models.trainable import is_vision_parameter
+
+    out = tmp_path / "vision"
+    assert main(_sft_argv(tiny_gemma3_dir, shell_dataset_dir, out, "--modality", "image", "--trainable", "vision",
+                          "--learning_rate", "1e-2")) == 0
+    before, after = load_file(tiny_gemma3_dir / "model.safetensors"), load_file(out / "model.safetensors")
+    assert before.keys() == after.keys()
+    vision = [k for k in before if is_vision_parameter(k)]
+    assert vision and any(not (before[k] == after[k]).all() for k in vision)
+    assert all((before[k] == after[k]).all() for k in before if not is_vision_parameter(k))
+
+
+def test_trainable_vision_does_not_combine_with_lora(tiny_gemma3_dir, shell_dataset_dir, tmp_path, capsys):
+    code = main(_sft_argv(tiny_gemma3_dir, shell_dataset_dir, tmp_path / "x", "--modality", "image",
+                          "--trainable", "vision", "--use_peft", "true"))
+    errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
+    assert code == 2 and len(errors) == 1 and "use_peft" in errors[0]
