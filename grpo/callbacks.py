@@ -10,7 +10,13 @@ from transformers import Trainer, TrainerCallback
 
 from common.files import write_jsonl
 from grpo.config import modality_key
-from grpo.report import EVAL_LOG_NAME, read_eval_lines, write_cross_modal_report
+from grpo.report import (
+    EVAL_LOG_NAME,
+    REPRESENTATIONS_KIND,
+    read_eval_lines,
+    read_representation_lines,
+    write_cross_modal_report,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -25,7 +31,8 @@ class CrossModalEvalCallback(TrainerCallback):
 
     def __init__(self, source, processor, *, domain: str, settings: list[tuple[str, float | None]],
                  every_steps: int, max_new_tokens: int, batch_size: int, output_dir: str,
-                 eval_on_start: bool = True, trained_modality: str | None = None):
+                 eval_on_start: bool = True, trained_modality: str | None = None,
+                 representation_count: int | None = None):
         self.source = source
         self.processor = processor
         self.domain = domain
@@ -41,6 +48,8 @@ class CrossModalEvalCallback(TrainerCallback):
         self._done: set[tuple[int, str]] = set()
         self._last_step_evaluated = None
         self._targets = [(row["final_state"], row["initial_state"]) for row in source.rows]
+        self.representation_count = representation_count  # None: no representation comparison
+        self._represented: set[int] = set()
 
     def bind(self, trainer) -> CrossModalEvalCallback:
         self.trainer = trainer
@@ -54,6 +63,7 @@ class CrossModalEvalCallback(TrainerCallback):
                 write_jsonl(self.path, [])
             # A resumed run finds the rows up to its checkpoint (training.output_dir trims the later ones).
             self._done = {(line["step"], self._line_key(line)) for line in read_eval_lines(self.path)}
+            self._represented = {line["step"] for line in read_representation_lines(self.path)}
         if state.global_step == 0 and self.eval_on_start:
             reason = self._start_skip_reason()
             if reason:
@@ -100,19 +110,29 @@ class CrossModalEvalCallback(TrainerCallback):
 
         accelerator = self.trainer.accelerator
         self._last_step_evaluated = step
-        pending = [self._pending(step) if accelerator.is_main_process else None]
+        wanted = self.representation_count is not None and step not in self._represented
+        pending = [(self._pending(step), wanted) if accelerator.is_main_process else None]
         if accelerator.num_processes > 1:
             broadcast_object_list(pending)
-        pending = pending[0]
-        if not pending:
+        pending, wanted = pending[0]
+        if not pending and not wanted:
             return
-        results = decode_during_training(self.trainer, lambda model: self.measure(model, pending))
+        results = decode_during_training(self.trainer, lambda model: (self.measure(model, pending),
+                                                                      self.represent(model) if wanted else None))
         if accelerator.is_main_process:
-            self._record(step, results)
+            accuracy, layers = results
+            self._record(step, accuracy, layers)
 
     def measure(self, model, settings: list[tuple[str, float | None]]) -> list[tuple[tuple[str, float | None], dict]]:
         """(setting, rewards.aggregate figures) for each setting that could be decoded."""
         return [(s, figures) for s in settings if (figures := self._try_score(model, *s)) is not None]
+
+    def represent(self, model) -> list[dict]:
+        """Per-layer records of inference.representations for the first `representation_count` trajectories."""
+        from inference.representations import represent
+
+        rows = [self.source.row(i, with_images=True) for i in range(min(self.representation_count, len(self.source)))]
+        return represent(model, self.processor, rows, self.domain, batch_size=self.batch_size).records
 
     def _try_score(self, model, modality: str, image_fraction: float | None) -> dict | None:
         if not self._quantized_on_cpu(model):
@@ -131,7 +151,8 @@ class CrossModalEvalCallback(TrainerCallback):
                                 lambda i: self.source.prompt_for(i, modality, image_fraction), self._targets,
                                 max_new_tokens=self.max_new_tokens, batch_size=self.batch_size)
 
-    def _record(self, step: int, results: list[tuple[tuple[str, float | None], dict]]) -> None:
+    def _record(self, step: int, results: list[tuple[tuple[str, float | None], dict]],
+                layers: list[dict] | None = None) -> None:
         metrics = {}
         with open(self.path, "a") as handle:
             for (modality, image_fraction), figures in results:
@@ -141,6 +162,13 @@ class CrossModalEvalCallback(TrainerCallback):
                 prefix = f"cross_modal/{self.domain}-{modality_key(modality, image_fraction)}"
                 metrics.update({f"{prefix}/{name}": value for name, value in figures.items()
                                 if isinstance(value, (int, float))})
+            if layers is not None:
+                handle.write(json.dumps(representation_line(step, self.domain, layers)) + "\n")
+                self._represented.add(step)
+                for layer in layers:
+                    prefix = f"cross_modal/{self.domain}-representations/layer{layer['layer']}"
+                    metrics.update({f"{prefix}/{name}": layer[name] for name in REPRESENTATION_FIGURES
+                                    if layer.get(name) is not None})
             handle.flush()
             os.fsync(handle.fileno())
         # transformers' own log (not GRPOTrainer.log, which would flush TRL's metrics mid-window) reaches
@@ -150,6 +178,18 @@ class CrossModalEvalCallback(TrainerCallback):
         should_log = control.should_log
         Trainer.log(self.trainer, metrics)
         control.should_log = should_log
+
+
+# What a representation line keeps per layer (the action-span pooling; the full records are in the analysis).
+REPRESENTATION_FIGURES = ("cka", "cka_shuffled", "mean_cosine", "probe_text_to_image", "probe_image_to_text",
+                          "probe_same_modality", "probe_chance")
+
+
+def representation_line(step: int, domain: str, layers: list[dict]) -> dict:
+    """One line of cross_modal_eval.jsonl holding the text-vs-image representation figures of every layer."""
+    return {"step": step, "domain": domain, "kind": REPRESENTATIONS_KIND, "pooling": "action_mean",
+            "layers": [{"layer": layer["layer"], **{name: layer.get(name) for name in REPRESENTATION_FIGURES}}
+                       for layer in layers]}
 
 
 def eval_line(step: int, domain: str, modality: str, image_fraction: float | None, figures: dict) -> dict:

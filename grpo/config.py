@@ -64,6 +64,15 @@ class ScriptArguments(TrainingScriptArguments):
     eval_max_new_tokens: int = field(default=1024, metadata={"help": "Greedy decoding budget of the callback."})
     eval_batch_size: int = field(default=8, metadata={"help": "Decoding batch size of the callback."})
     cross_modal_eval_on_start: bool = field(default=True, metadata={"help": "Decode before the first step (the base model)."})
+    cross_modal_representations: bool = field(
+        default=False,
+        metadata={"help": "At each cross-modal evaluation also compare the hidden states of the text and image "
+                          "prompts of the same validation trajectories (inference.representations: per-layer CKA "
+                          "and cross-modal probe accuracy), as lines of cross_modal_eval.jsonl."},
+    )
+    representation_num_examples: int | None = field(
+        default=None, metadata={"help": "Validation trajectories in that comparison (default: eval_num_examples)."}
+    )
 
     # Diagnostics
     num_samples_to_save: int = field(
@@ -106,6 +115,13 @@ def validate_script_args(script_args: ScriptArguments, training_args, model_args
                  "eval_batch_size"):
         if getattr(script_args, name) < 1:
             raise ConfigError(name, f"must be at least 1, got {getattr(script_args, name)}")
+    if script_args.cross_modal_representations:
+        count = script_args.representation_num_examples or script_args.eval_num_examples
+        if count < 4:
+            raise ConfigError("representation_num_examples", f"the probes need at least 4 trajectories, got {count}")
+        if count > script_args.eval_num_examples:
+            raise ConfigError("representation_num_examples", f"{count} is more than eval_num_examples "
+                                                             f"({script_args.eval_num_examples})")
     if script_args.eval_every_steps < 0:
         raise ConfigError("eval_every_steps", "must be 0 (off) or positive")
     if script_args.prompt_style not in STYLES:

@@ -146,7 +146,8 @@ def build_eval_source(script_args) -> PromptSource:
     the benchmark's chain-of-thought prompt, whatever prompt_style training uses."""
     from data_gen.prompts import DEFAULT_STYLE
 
-    with_images = any(needs_images(m) for m in script_args.eval_modalities)
+    with_images = any(needs_images(m) for m in script_args.eval_modalities) or getattr(
+        script_args, "cross_modal_representations", False)
     source = PromptSource(script_args, "validation", script_args.eval_num_examples, with_images,
                           "eval_num_examples", strict_limit=False, style=DEFAULT_STYLE)
     if with_images:

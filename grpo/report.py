@@ -12,11 +12,25 @@ TABLE_NAME = "cross_modal_table.md"
 PLOT_NAME = "cross_modal_eval.png"
 
 
-def read_eval_lines(path: str) -> list[dict]:
-    """The lines of an evaluation log. A last line cut short by a kill is left out; an unreadable line anywhere
-    else raises common.files.CorruptFileError naming it, as the evaluation's response files do."""
+REPRESENTATIONS_KIND = "representations"  # the `kind` of a line holding the per-layer representation figures
+REPRESENTATIONS_PLOT_NAME = "cross_modal_representations.png"
+
+
+def _all_lines(path: str) -> list[dict]:
     return read_jsonl(path, lambda line: isinstance(line, dict) and isinstance(line.get("step"), int),
                       "cross-modal evaluation line")[0]
+
+
+def read_eval_lines(path: str) -> list[dict]:
+    """The accuracy lines of an evaluation log (one per step and modality). A last line cut short by a kill is
+    left out; an unreadable line anywhere else raises common.files.CorruptFileError naming it, as the
+    evaluation's response files do."""
+    return [line for line in _all_lines(path) if line.get("kind") != REPRESENTATIONS_KIND]
+
+
+def read_representation_lines(path: str) -> list[dict]:
+    """The representation lines of an evaluation log (one per step: `layers`, the per-layer figures)."""
+    return [line for line in _all_lines(path) if line.get("kind") == REPRESENTATIONS_KIND]
 
 
 def _cell(line: dict | None) -> str:
@@ -91,14 +105,53 @@ def cross_modal_plot(lines: list[dict], domain: str, path: str) -> None:
     plt.close(figure)
 
 
+def representations_plot(lines: list[dict], domain: str, path: str) -> None:
+    """Per-layer text-image CKA and text->image probe accuracy against the training step, one line per layer."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = sorted((line for line in lines if line["domain"] == domain), key=lambda line: line["step"])
+    steps = [line["step"] for line in lines]
+    layers = [layer["layer"] for layer in lines[0]["layers"]]
+    figure, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for index, layer in enumerate(layers):
+        colour = plt.cm.viridis(index / max(1, len(layers) - 1))
+        axes[0].plot(steps, [line["layers"][index]["cka"] for line in lines], marker="o", markersize=3,
+                     color=colour, label=f"layer {layer}")
+        axes[1].plot(steps, [line["layers"][index]["probe_text_to_image"] for line in lines], marker="o",
+                     markersize=3, color=colour, label=f"layer {layer}")
+    axes[0].plot(steps, [max(layer["cka_shuffled"] for layer in line["layers"]) for line in lines], "k:",
+                 label="chance (shuffled, highest layer)")
+    axes[1].plot(steps, [lines[0]["layers"][0]["probe_chance"]] * len(steps), "k:", label="majority class")
+    axes[0].set(title=f"{domain}: text vs image CKA (action-span mean)", xlabel="training step", ylabel="linear CKA",
+                ylim=(0, 1.02))
+    axes[1].set(title="state probe trained on text, tested on image", xlabel="training step",
+                ylabel="held-out accuracy", ylim=(0, 1.02))
+    for axis in axes:
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=6, frameon=False)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
 def write_cross_modal_report(output_dir: str, domain: str, trained_modality: str | None = None) -> list[str]:
-    """Write the table and the plot from output_dir/cross_modal_eval.jsonl; returns the paths written."""
-    lines = read_eval_lines(os.path.join(output_dir, EVAL_LOG_NAME))
-    if not any(line["domain"] == domain for line in lines):
-        return []
-    table_path = os.path.join(output_dir, TABLE_NAME)
-    with open(table_path, "w") as handle:
-        handle.write(cross_modal_table(lines, domain, trained_modality))
-    plot_path = os.path.join(output_dir, PLOT_NAME)
-    cross_modal_plot(lines, domain, plot_path)
-    return [table_path, plot_path]
+    """Write the table and the plots from output_dir/cross_modal_eval.jsonl; returns the paths written."""
+    path = os.path.join(output_dir, EVAL_LOG_NAME)
+    lines = read_eval_lines(path)
+    written = []
+    if any(line["domain"] == domain for line in lines):
+        table_path = os.path.join(output_dir, TABLE_NAME)
+        with open(table_path, "w") as handle:
+            handle.write(cross_modal_table(lines, domain, trained_modality))
+        plot_path = os.path.join(output_dir, PLOT_NAME)
+        cross_modal_plot(lines, domain, plot_path)
+        written += [table_path, plot_path]
+    representation_lines = [line for line in read_representation_lines(path) if line["domain"] == domain]
+    if representation_lines:
+        plot_path = os.path.join(output_dir, REPRESENTATIONS_PLOT_NAME)
+        representations_plot(representation_lines, domain, plot_path)
+        written.append(plot_path)
+    return written

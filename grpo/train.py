@@ -120,6 +120,8 @@ def build_trainer(script_args, training_args, model_args, callbacks_enabled: boo
             every_steps=script_args.eval_every_steps, max_new_tokens=script_args.eval_max_new_tokens,
             batch_size=script_args.eval_batch_size, output_dir=training_args.output_dir,
             eval_on_start=script_args.cross_modal_eval_on_start, trained_modality=script_args.modality,
+            representation_count=(script_args.representation_num_examples or script_args.eval_num_examples)
+            if script_args.cross_modal_representations else None,
         )
         trainer.add_callback(callback.bind(trainer))
     return trainer, train_dataset
