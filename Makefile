@@ -1,5 +1,6 @@
 # Entry points: `make demo` (the whole pipeline on the built-in tiny default), `make table` (the paper's four GRPO
-# settings, SEEDS="0 1 2" for the shell-text seeds) and `make test`.
+# settings, SEEDS="0 1 2" for the shell-text seeds), `make transfer` (text GRPO against cross-modal recipes; THREADS=N
+# sets the torch threads) and `make test`.
 # Both create .venv on first use. Without a GPU, torch is the CPU build; set TORCH_SPEC or
 # TORCH_INDEX (e.g. https://download.pytorch.org/whl/cpu) to choose another build.
 PYTHON ?= python3
@@ -13,7 +14,7 @@ export HF_DATASETS_OFFLINE ?= 1
 export TOKENIZERS_PARALLELISM ?= false
 SEEDS ?=
 
-.PHONY: demo table test install bench gpu-check clean
+.PHONY: demo table transfer test install bench gpu-check clean
 
 install: $(VENV)/.installed
 
@@ -31,6 +32,9 @@ demo: install
 table: install
 	$(PY) -m pipeline.table --output-dir runs/table $(if $(strip $(SEEDS)),--seeds $(SEEDS))
 
+transfer: install
+	$(PY) -m pipeline.transfer --config configs/transfer.yaml $(if $(strip $(THREADS)),--num-threads $(THREADS))
+
 test: install
 	$(PY) -m pytest -q
 
@@ -44,4 +48,4 @@ gpu-check: install
 	$(PY) bench/gpu_check.py --output-dir runs/gpu_check
 
 clean:
-	rm -rf runs/demo runs/table .cache
+	rm -rf runs/demo runs/table runs/transfer .cache

@@ -119,12 +119,12 @@ transfer:
         mix_per: trajectory
     self_distillation:
       description: "after plain text GRPO, SFT on image prompts whose targets are the model's own correct text-prompt answers for the same trajectories"
-      data: "image prompts of 1,000 training trajectories; targets: the plain model's greedy text-prompt answers, kept where correct (the final state filters them)"
+      data: "image prompts of 3,000 training trajectories; targets: the plain model's greedy text-prompt answers, kept where correct (the final state filters them); no text prompts"
       after: plain
-      sft:
+      sft: &distillation
         targets: self_text
         modality: image
-        num_demonstrations: 1000
+        num_demonstrations: 3000
         self_text_max_new_tokens: 128
         self_text_batch_size: 100
         dtype: float32
@@ -140,3 +140,14 @@ transfer:
         use_cpu: true
         report_to: []
         disable_tqdm: false
+    self_distillation_vision:
+      description: "as self_distillation, but only the vision tower and projector are trained (trainable: vision), so text prompts behave exactly as after plain"
+      data: "image prompts of 2,000 training trajectories cut to 1-10 swaps, two epochs; targets as self_distillation"
+      after: plain
+      sft:
+        <<: *distillation
+        trainable: vision
+        num_demonstrations: 2000
+        min_num_actions: 1
+        num_train_epochs: 2
+        learning_rate: 3.0e-3

@@ -48,6 +48,7 @@ def build_parser() -> ArgumentParser:
     parser = ArgumentParser(prog="python -m pipeline.transfer", description=__doc__.splitlines()[0])
     parser.add_argument("--config", default="configs/transfer.yaml", help="transfer recipe (YAML)")
     parser.add_argument("--output-dir", help="override the recipe's output_dir")
+    parser.add_argument("--num-threads", type=int, help="override the recipe's num_threads (torch threads)")
     parser.add_argument("--force", action="store_true", help="redo every stage")
     return parser
 
@@ -132,7 +133,7 @@ def recipe_order(recipes: dict) -> list[str]:
     return order
 
 
-def load(path: str | Path, output_dir: str | None = None) -> tuple[dict, dict, Path]:
+def load(path: str | Path, output_dir: str | None = None, num_threads: int | None = None) -> tuple[dict, dict, Path]:
     """(trunk demo config, checked transfer section, output folder) of a transfer recipe file."""
     path = Path(path)
     if not path.is_file():
@@ -147,7 +148,11 @@ def load(path: str | Path, output_dir: str | None = None) -> tuple[dict, dict, P
     transfer = raw.pop("transfer", None)
     if output_dir:
         raw["output_dir"] = output_dir
-    root = Path(raw.get("output_dir") or "")
+    if num_threads is not None:
+        raw["num_threads"] = num_threads
+    if not raw.get("output_dir"):
+        raise ConfigError("output_dir: a path is required")
+    root = Path(raw["output_dir"])
     raw["output_dir"] = str(root / "trunk")
     config = validate(raw)
     return config, validate_transfer(transfer, config), root
@@ -322,7 +327,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         args = build_parser().parse_args(argv)
-        config, transfer, root = load(args.config, args.output_dir)
+        config, transfer, root = load(args.config, args.output_dir, args.num_threads)
     except (ConfigError, UsageError) as error:
         return report_error(error)
     try:

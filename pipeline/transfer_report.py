@@ -114,6 +114,9 @@ def build_summary(config: dict, transfer: dict, root: Path, trunk: Paths) -> dic
     met = [name for name, entry in result["recipes"].items() if entry.get("meets_goal")]
     best = max((n for n in result["recipes"] if n != PLAIN),
                key=lambda n: result["recipes"][n]["image"]["accuracy"], default=None)
+    baselines = _read(_evaluation(root, trunk, PLAIN)[0].eval_dir("grpo") / "summary.json").get("baselines", {})
+    random = (baselines.get(keys["image"]) or {}).get("random", {}).get("accuracy")
+    result["chance"] = random if random is not None else 1 / 3
     result["goal"] = {"image_gain": GOAL_GAIN, "p": GOAL_P, "max_text_loss": GOAL_TEXT_LOSS, "met_by": met,
                       "best_image_recipe": best}
     result["headline"] = headline(result)
@@ -287,6 +290,10 @@ def write_transfer_report(config: dict, transfer: dict, root: Path, trunk: Paths
         "the paired test of a recipe against plain on the same examples (McNemar exact, two-sided).",
         "",
         results_table(summary),
+        "",
+        f"Random guessing scores {100 * summary['chance']:.1f}% (one shell in three, on these test rows): a recipe "
+        "near it on images has recovered the answer format, not the tracking. Plain text GRPO falls below it on "
+        "images because most of its image-prompt answers do not parse at all.",
         "",
         "Actions restated right: the share of actions that the answers write out correctly at their own step "
         "(`Move i: x swap y`, the warm-up's answer format), i.e. how well the model reads the actions in context, "
