@@ -35,10 +35,11 @@ perception:                # one swap image -> its `x swap y` text (the benchmar
   stop_check_max_new_tokens: 8
   dtype: float32
   attn_implementation: sdpa
-  num_train_epochs: 1
+  num_train_epochs: 3      # up to 750 steps: it tells two of the three swaps apart by step 70, then sits at 2/3 for
+                           # hundreds of steps before the third (seed 0: 1.0 at step 510)
   learning_rate: 1.0e-3    # at 3e-3 the image path trains unstably and stalls at one class in three
   lr_scheduler_type: constant
-  warmup_steps: 5
+  warmup_steps: 0
   per_device_train_batch_size: 16
   max_length: 512
   logging_steps: 10

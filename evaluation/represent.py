@@ -44,7 +44,7 @@ def add_parser(commands) -> None:
     parser.add_argument("--dtype", default="auto")
     parser.add_argument("--seed", type=int, default=0, help="seed of the probe folds and the CKA shuffles")
     parser.add_argument("--pca-layers", nargs="+", type=int, help="layers with a PCA plot (default: first, middle, last)")
-    parser.add_argument("--overwrite", action="store_true", help="replace the outputs already in --output")
+    parser.add_argument("--overwrite", action="store_true", help="replace the outputs already in --output-dir")
     parser.add_argument("--no-progress", action="store_true")
 
 
@@ -60,7 +60,7 @@ def _check(args) -> None:
         raise RepresentError(f"--output-dir {out} is a file, not a folder")
     present = [name for name in OUTPUT_FILES if (out / name).exists()]
     if present and not args.overwrite:
-        raise RepresentError(f"{out} already holds {present[0]}; pass --overwrite or choose another --output")
+        raise RepresentError(f"{out} already holds {present[0]}; pass --overwrite or choose another --output-dir")
 
 
 def select_rows(args) -> list[dict]:
