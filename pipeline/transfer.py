@@ -32,7 +32,7 @@ import yaml
 
 from common.cli import ArgumentParser, UsageError, report_error
 from common.files import write_json
-from pipeline.config import ConfigError, setting_key, validate
+from pipeline.config import ConfigError, validate
 from pipeline.stages import Paths, StageError
 
 PLAIN = "plain"

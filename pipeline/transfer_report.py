@@ -277,7 +277,6 @@ def write_transfer_report(config: dict, transfer: dict, root: Path, trunk: Paths
                             "State probe trained on text, tested on image (action-span mean)",
                             "held-out accuracy", "probe_chance")]
     n, reps = config["evaluation"]["limit"], transfer["representations"]["limit"]
-    plain = summary["recipes"][PLAIN]
     lines = [
         "# Does text GRPO transfer to image actions? Recipes against plain text GRPO",
         "",
@@ -335,6 +334,5 @@ def write_transfer_report(config: dict, transfer: dict, root: Path, trunk: Paths
         f"The trunk's own report (warm-up curves, samples): [trunk/report.md](trunk/report.md).",
         "",
     ]
-    del plain
     (root / "report.md").write_text("\n".join(lines))
     return summary

@@ -159,3 +159,10 @@ def test_bad_recipe_files_are_one_line_errors(tmp_path, tiny_gemma3_dir, capsys,
     errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and message in errors[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_command_line_overrides_apply_to_the_trunk(tmp_path, tiny_gemma3_dir):
+    path = _write(tmp_path, transfer_config(tmp_path / "out", tiny_gemma3_dir))
+    trunk, _, root = load(path, output_dir=str(tmp_path / "elsewhere"), num_threads=2)
+    assert root == tmp_path / "elsewhere" and trunk["output_dir"] == str(tmp_path / "elsewhere" / "trunk")
+    assert trunk["num_threads"] == 2
