@@ -22,21 +22,23 @@ evaluation:
   limit: 500               # test examples per modality (official selection rule)
   modalities: [text, image]
   batch_size: 100
-  max_new_tokens: 128      # a ten-swap trace is ~106 tokens; a random model never stops on its own
+  max_new_tokens: 64       # a ten-swap `update` trace is 45 tokens; a random model never stops on its own
   samples_per_stage: 3
 
 sft:
-  num_demonstrations: 6000 # enough to learn the task in 3 epochs; the accuracy stop below ends it earlier
-  demo_style: transcribe-then-track  # each swap restated, then the new ball position (the default style)
-  min_num_actions: 1       # lengths 1-10: the one-swap update first, then chains of it
-  stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO; with seed 0
-                           # it sits near chance (~33%) from step 70 to 400, then climbs; it stops at step 510 (86%)
-  stop_check_every: 10
+  num_demonstrations: 6000
+  # `1 swap 2: ball 1 -> 2` per swap: four tokens, as many as the prompt's line of that swap, and the old
+  # position restated right before the new one. All demonstrations are ten swaps long (no length curriculum), so
+  # every step reads its swap at the same distance back.
+  demo_style: update
+  stop_at_accuracy: 0.6    # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
+                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 110 by seed
+  stop_check_every: 5
   stop_check_examples: 100
-  stop_check_max_new_tokens: 128
+  stop_check_max_new_tokens: 64  # a ten-swap trace is 45 tokens
   dtype: float32
   attn_implementation: sdpa  # ~1.3x faster than eager on CPU; text sequences stay inside the 512-token window
-  num_train_epochs: 3
+  max_steps: 300           # a cap: the stop above comes first (linear decay over these steps)
   learning_rate: 3.0e-3
   lr_scheduler_type: linear
   warmup_steps: 20
@@ -67,7 +69,7 @@ grpo:
   temperature: 1.0
   top_p: 1.0
   top_k: 0
-  max_completion_length: 128
+  max_completion_length: 64
   mask_truncated_completions: false
   max_grad_norm: 1.0
   bf16: false
@@ -80,6 +82,6 @@ grpo:
   eval_every_steps: 20
   eval_num_examples: 64
   eval_modalities: [text, image]
-  eval_max_new_tokens: 128
+  eval_max_new_tokens: 64
   eval_batch_size: 64
   cross_modal_eval_on_start: true

@@ -1,6 +1,5 @@
-# `make demo`: the whole pipeline on the CPU with a random-weight tiny Gemma 3 VLM, text actions trained,
-# image actions held out. Stage sections are passed to sft_warmup/train.py and grpo/train.py as their YAML
-# (the pipeline fills in paths, domain, modality, num_actions, image_size and seed).
+# Table 6.9's shell setting trained on image actions: the demo pipeline (see configs/demo.yaml) on swap images,
+# text actions held out.
 output_dir: runs/demo_shell_image
 seed: 0
 num_threads: 2
@@ -17,26 +16,49 @@ data:
 model:
   family: gemma3
   size: demo
+  image_tokens: 4          # a swap image is three labels: 2 x 2 tokens read them, and an image action is then
+                           # 11 prompt tokens, as many as one step of the demonstration below
 
 evaluation:
   limit: 500               # test examples per modality (official selection rule)
   modalities: [text, image]
   batch_size: 100
-  max_new_tokens: 128      # a ten-swap trace is ~106 tokens; a random model never stops on its own
+  max_new_tokens: 64       # a ten-swap `update` trace is 45 tokens; a random model never stops on its own
   samples_per_stage: 3
 
-sft:
-  num_demonstrations: 6000 # enough to learn the task in 3 epochs; the accuracy stop below ends it earlier
-  demo_style: transcribe-then-track  # each swap restated, then the new ball position (the default style)
-  min_num_actions: 1       # lengths 1-10: the one-swap update first, then chains of it
-  stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO; with seed 0
-                           # it sits near chance (~33%) from step 70 to 400, then climbs; it stops at step 510 (86%)
+perception:                # first, the benchmark's perception question: one swap image -> `1 swap 2`
+  num_demonstrations: 4800
+  stop_at_accuracy: 1.0    # on the three swap images of the validation split
   stop_check_every: 10
+  stop_check_examples: 3
+  stop_check_max_new_tokens: 8
+  dtype: float32
+  attn_implementation: sdpa
+  max_steps: 150          # a cap: it reads all three by step 60-80 (seeds 0-2)
+  learning_rate: 1.0e-3    # the random vision tower learns at this rate; at 2e-3 and above it may not at all
+  lr_scheduler_type: constant_with_warmup
+  warmup_steps: 10
+  per_device_train_batch_size: 32
+  logging_steps: 10
+  bf16: false
+  use_cpu: true
+  report_to: []
+  disable_tqdm: false
+
+sft:
+  num_demonstrations: 6000
+  # `Move 3: image 3: green shells are 1 and 2, so 1 swap 2 with ball 1 -> 2` per swap image: eleven tokens, as
+  # many as an image action of the prompt, so every step reads its image at the same distance back; the swap
+  # (with the old position) is one token and the new position the next.
+  demo_style: numbered-update
+  stop_at_accuracy: 0.6    # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
+                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 110 by seed
+  stop_check_every: 5
   stop_check_examples: 100
-  stop_check_max_new_tokens: 128
+  stop_check_max_new_tokens: 64  # a ten-swap trace is 45 tokens
   dtype: float32
   attn_implementation: sdpa  # ~1.3x faster than eager on CPU; text sequences stay inside the 512-token window
-  num_train_epochs: 3
+  max_steps: 300           # a cap: the stop above comes first (linear decay over these steps)
   learning_rate: 3.0e-3
   lr_scheduler_type: linear
   warmup_steps: 20
@@ -67,7 +89,7 @@ grpo:
   temperature: 1.0
   top_p: 1.0
   top_k: 0
-  max_completion_length: 128
+  max_completion_length: 64
   mask_truncated_completions: false
   max_grad_norm: 1.0
   bf16: false
@@ -80,6 +102,6 @@ grpo:
   eval_every_steps: 20
   eval_num_examples: 64
   eval_modalities: [text, image]
-  eval_max_new_tokens: 128
+  eval_max_new_tokens: 64
   eval_batch_size: 64
   cross_modal_eval_on_start: true

@@ -50,6 +50,23 @@ PHRASES = tuple(phrase for line in PROMPT_LINES for phrase in _phrases(line)) + 
     "FINAL ANSWER: ",
     "BOARD_AFTER_MOVE_",
     "MOVE_",
+    # the shell `update` demonstration's step `1 swap 2: ball 1 -> 2` is four tokens, as many as the prompt's
+    # line of that swap: `1`, ` swap `, `2: ball 1` (the second shell and the old position) and ` -> 2` with its
+    # newline (the new position, predicted right after the old one)
+    *(f"{shell}: ball {before}" for shell in (1, 2, 3) for before in (1, 2, 3)),
+    *(f" -> {after}\n" for after in (1, 2, 3)),
+    # `numbered-update` steps (`Move 1: image 1: green shells are 1 and 2, so 1 swap 2 with ball 1 -> 2`), eleven
+    # tokens: the step's number, its image's, the two green shells read from it, the swap with the old position,
+    # then the new position
+    *(f"Move {i}: " for i in range(1, 11)),
+    *(f"image {i}: " for i in range(1, 11)),
+    "green ", "shells ", "are ", " and ", ", so ",
+    *(f"{swap} with ball {before}" for swap in SWAPS for before in (1, 2, 3)),
+    # chess `update` steps (`e2e4 P: 2 PPPPPPPP -> PPPP1PPP, 4 8 -> 4P3`): the moved piece with its colon, the arrow
+    # and the comma each one token
+    *(f" {piece}: " for piece in "PNBRQKpnbrqk"),
+    " -> ",
+    ", ",
 )
 
 

@@ -352,6 +352,17 @@ def image_geometry(family: str, image_size: int = IMAGE_SIZE, image_tokens: int 
     return ImageGeometry(image_size, tokens)
 
 
+def _random_image_projection(model) -> None:
+    """Gemma 3 starts its image projection at zero (a released checkpoint trains it): a random tiny model would then
+    see every image as the same zeros, and the vision tower would get no gradient until the projection grew. Drawn
+    like the text embeddings instead, images differ from the first step."""
+    projector = getattr(getattr(model, "model", None), "multi_modal_projector", None)
+    weight = getattr(projector, "mm_input_projection_weight", None)
+    if weight is not None:
+        with torch.no_grad():
+            weight.normal_(0.0, model.config.text_config.initializer_range)
+
+
 def _stop_ids(tok) -> list[int]:
     ids = [tok.eos_token_id]
     if "<eos>" in tok.get_vocab():
@@ -366,6 +377,7 @@ def _write(folder: Path, family: str, size: str, seed: int, image: ImageGeometry
     config, processor = _BUILDERS[family](tok, TEXT_SIZES[size], VISION_SIZES[size], image)
     torch.manual_seed(seed)
     model = AutoModelForImageTextToText.from_config(config)
+    _random_image_projection(model)
     model.generation_config = GenerationConfig(
         eos_token_id=_stop_ids(tok),
         pad_token_id=tok.pad_token_id,

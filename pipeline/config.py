@@ -16,7 +16,9 @@ TRAINED_MODALITIES = ("text", "image")
 SECTIONS = ("data", "model", "evaluation", "sft", "grpo")
 OPTIONAL_SECTIONS = ("perception",)  # a warm-up that teaches the model to read one action image first
 TOP_KEYS = {"output_dir", "seed", "num_threads", "domain", "trained_modality", *SECTIONS, *OPTIONAL_SECTIONS}
-DATA_KEYS = {"train", "validation", "test", "num_actions", "image_size"}
+# trajectory_actions: how long the generated games are (default num_actions); prompts use the first num_actions.
+# Chess has fewer distinct three-move openings than a large split needs, so short settings cut longer games.
+DATA_KEYS = {"train", "validation", "test", "num_actions", "image_size", "trajectory_actions"}
 MODEL_KEYS = {"family", "size", "path", "image_tokens"}  # path: reuse a folder made by models.tiny
 EVAL_KEYS = {"limit", "modalities", "batch_size", "max_new_tokens", "samples_per_stage"}
 # Set by the pipeline from the other sections, so a stage config cannot disagree with them.
@@ -89,6 +91,11 @@ def validate(config: dict) -> dict:
     data = _section(config, "data", DATA_KEYS)
     for key in ("train", "validation", "test", "num_actions", "image_size"):
         _positive_int("data", data, key)
+    if "trajectory_actions" in data:
+        _positive_int("data", data, "trajectory_actions")
+        if data["trajectory_actions"] < data["num_actions"]:
+            raise ConfigError(f"data.trajectory_actions: {data['trajectory_actions']} is fewer than data.num_actions "
+                              f"({data['num_actions']})")
     model = _section(config, "model", MODEL_KEYS)
     if model.get("size") not in ("test", "demo"):
         raise ConfigError(f"model.size: test or demo, got {model.get('size')!r}")

@@ -43,7 +43,8 @@ def generate_data(config: dict, paths: Paths) -> None:
     data = config["data"]
     paths.data.parent.mkdir(parents=True, exist_ok=True)
     generate_dataset(config["domain"], paths.data, train=data["train"], validation=data["validation"],
-                     test=data["test"], num_actions=data["num_actions"], seed=config["seed"], images="lazy",
+                     test=data["test"], num_actions=data.get("trajectory_actions", data["num_actions"]),
+                     seed=config["seed"], images="lazy",
                      image_size=data["image_size"], overwrite=True)
 
 

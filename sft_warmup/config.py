@@ -12,6 +12,7 @@ from training.args import TrainingScriptArguments
 
 TASKS = ("tracking", "perception")
 TARGETS = ("demonstrations", "self_text")
+STOP_METRICS = ("accuracy", "changed_square_accuracy")
 
 
 @dataclass
@@ -39,7 +40,7 @@ class ScriptArguments(TrainingScriptArguments):
     num_demonstrations: int = field(default=1000, metadata={"help": "unique training prefixes to demonstrate"})
     # One default for every modality: writing each action out before its new state is the same habit on text
     # and on images, which is what lets text-trained tracking carry over to image actions.
-    demo_style: str = field(default=DEFAULT_DEMO_STYLE, metadata={"help": "track, transcribe-then-track or final-only"})
+    demo_style: str = field(default=DEFAULT_DEMO_STYLE, metadata={"help": ", ".join(DEMO_STYLES)})
     dataset_path: str | None = field(default=None, metadata={"help": "folder of a dataset made by python -m data_gen"})
     official: bool = field(default=False, metadata={"help": "use the official MET-Bench train split instead"})
     image_size: int | None = field(default=None, metadata={"help": "resize action images to this many pixels"})
@@ -48,6 +49,9 @@ class ScriptArguments(TrainingScriptArguments):
                                         "min_num_actions..num_actions (seeded by example_id); unset: all full length"})
     stop_at_accuracy: float | None = field(
         default=None, metadata={"help": "stop the warm-up once greedy validation accuracy reaches this (unset: never)"})
+    stop_metric: str = field(
+        default="accuracy", metadata={"help": "what stop_at_accuracy applies to: accuracy, or for chess also "
+                                              "changed_square_accuracy (the squares the moves changed)"})
     stop_check_every: int = field(default=20, metadata={"help": "steps between stop_at_accuracy checks"})
     stop_check_examples: int = field(default=100, metadata={"help": "validation examples decoded per check"})
     stop_check_max_new_tokens: int = field(default=256, metadata={"help": "generation budget per check example"})
@@ -88,6 +92,10 @@ class ScriptArguments(TrainingScriptArguments):
             raise UsageError(f"min_num_actions must be in 1..num_actions ({self.num_actions}), got {self.min_num_actions}")
         if self.stop_at_accuracy is not None and not 0.0 < self.stop_at_accuracy <= 1.0:
             raise UsageError(f"stop_at_accuracy must be in (0, 1], got {self.stop_at_accuracy}")
+        if self.stop_metric not in STOP_METRICS or (self.stop_metric != "accuracy" and
+                                                    (self.domain != "chess" or self.task != "tracking")):
+            raise UsageError(f"stop_metric must be accuracy (or changed_square_accuracy for chess tracking), "
+                             f"got {self.stop_metric!r}")
         if self.stop_check_every < 1 or self.stop_check_examples < 1:
             raise UsageError("stop_check_every and stop_check_examples must be >= 1")
 

@@ -52,6 +52,25 @@ def sft_example(row: dict, domain: str, demo_style: str = DEFAULT_DEMO_STYLE, mo
     }
 
 
+class EncodedImages:
+    """PNG bytes per distinct image, encoded once: action images repeat (three shell swaps, the common chess
+    moves), and encoding, not drawing, is what a dataset of ten-image examples spends its time on."""
+
+    def __init__(self):
+        self._bytes: dict[tuple, bytes] = {}
+
+    def __call__(self, images: list) -> list:
+        from data_gen.render import encode_png
+
+        encoded = []
+        for image in images:
+            key = (image.mode, image.size, image.tobytes())
+            if key not in self._bytes:
+                self._bytes[key] = encode_png(image.convert("RGB") if image.mode not in ("RGB", "L") else image)
+            encoded.append({"bytes": self._bytes[key], "path": None})
+        return encoded
+
+
 def curriculum_length(example_id: str, min_num_actions: int, num_actions: int) -> int:
     """A demonstration's length under the length curriculum: uniform in min..max, fixed by the row's id."""
     digest = hashlib.sha256(f"length\x00{example_id}".encode()).digest()
@@ -88,15 +107,15 @@ def build_sft_examples(rows: Iterable[dict], domain: str, *, num_actions: int, n
     if answers is not None:
         selected = [row for row in selected if answers.get(str(row["example_id"])) is not None]
     features = sft_features(domain)
-    chunks = []
+    chunks, encode = [], EncodedImages()
     for start in range(0, len(selected), _CHUNK):
         examples = []
         for row in selected[start:start + _CHUNK]:
             if images_for is not None and modality != "text":
                 row = {**row, "image_actions": list(images_for(row["_index"]))[:len(row["actions"])]}
             answer = answers[str(row["example_id"])] if answers is not None else None
-            examples.append(sft_example(row, domain, demo_style, modality, image_fraction, mix_per=mix_per,
-                                        answer=answer))
+            example = sft_example(row, domain, demo_style, modality, image_fraction, mix_per=mix_per, answer=answer)
+            examples.append({**example, "images": encode(example["images"])})
         chunks.append(datasets.Dataset.from_list(examples, features=features))
     if not chunks:
         raise ValueError("no training rows to build demonstrations from")
@@ -169,13 +188,14 @@ def build_perception_dataset(domain: str, *, dataset_path: str | None, num_actio
     if not chosen:
         raise ValueError("no training actions to build perception examples from")
     image_rows = load_split(domain, path=dataset_path, split=TRAIN_SPLIT, images=True, image_size=image_size)
-    features, chunks, row, row_index = perception_features(), [], None, None
+    features, chunks, row, row_index, encode = perception_features(), [], None, None, EncodedImages()
     for start in range(0, len(chosen), _CHUNK):
         examples = []
         for index, position, action in chosen[start:start + _CHUNK]:
             if index != row_index:  # a row's images are drawn (or decoded) once for all its actions
                 row, row_index = image_rows[index], index
-            examples.append(perception_example(domain, action, row["image_actions"][position],
-                                               f"{row['example_id']}:{position}"))
+            example = perception_example(domain, action, row["image_actions"][position],
+                                         f"{row['example_id']}:{position}")
+            examples.append({**example, "images": encode(example["images"])})
         chunks.append(datasets.Dataset.from_list(examples, features=features))
     return datasets.concatenate_datasets(chunks) if len(chunks) > 1 else chunks[0]

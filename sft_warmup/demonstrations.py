@@ -5,13 +5,17 @@ Formats, one line per step, joined with "\\n" (the reward parsers and tokenizer 
 - shell `transcribe-then-track`:  `Start: ball under shell {s0}`, `Move {i}: {action}, ball under shell {s_i}`, ...
 - chess `track`:                  `BOARD_AFTER_MOVE_{i}: {placement of states[i]}`, ...
 - chess `transcribe-then-track`:  `MOVE_{i}: {uci}, BOARD_AFTER_MOVE_{i}: {placement}`, ...
+- chess `update`:                 `{uci} {piece}: {rank} {old rank} -> {new rank}[, {rank} {old} -> {new}]`, ...
+- shell `update`:                 `Start: ball under shell {s0}`, `{action}: ball {s_(i-1)} -> {s_i}`, ...
+- shell `numbered-update`:        `Start: ball under shell {s0}`,
+                                  `Move {i}: image {i}: green shells are {x} and {y}, so {x} swap {y} with ball {s_(i-1)} -> {s_i}`
 - `final-only`:                   no steps.
 Every answer ends with the line `FINAL ANSWER: {final_state}` (chess: the full FEN).
 """
 
 from __future__ import annotations
 
-DEMO_STYLES = ("track", "transcribe-then-track", "final-only")
+DEMO_STYLES = ("track", "transcribe-then-track", "update", "numbered-update", "final-only")
 DEFAULT_DEMO_STYLE = "transcribe-then-track"
 REWARD_FOR_DOMAIN = {"chess": "chess_per_square", "shell": "shell_binary"}
 
@@ -20,11 +24,31 @@ class DemonstrationError(ValueError):
     """A row that cannot become a demonstration scoring 1.0."""
 
 
+# Styles written for one domain only; the others write both.
+STYLE_DOMAINS = {"numbered-update": ("shell",)}
+
+
 def _steps(row: dict, domain: str, style: str) -> list[str]:
     actions, states = row["actions"], row["states"]
     if style == "final-only":
         return []
     transcribe = style == "transcribe-then-track"
+    if domain == "shell" and style in ("update", "numbered-update"):
+        # Each step restates the position it updates: the new position is then predicted right after the old one,
+        # where a small model has it at hand. Elsewhere the old position and the swap each say nothing about the
+        # new one on their own (only together), and such a model sits at chance for hundreds of steps. A
+        # numbered step says which action it reads, which a model needs when the steps are not as long as the
+        # prompt's actions (an image action is many tokens, a text action as many as an `update` step).
+        if style == "update":
+            return [f"Start: ball under shell {states[0]}"] + [
+                f"{action}: ball {states[i - 1]} -> {states[i]}" for i, action in enumerate(actions, start=1)]
+        # An image step reads its image (`green shells are 1 and 2`) and is as many tiny-model tokens as a 4-token
+        # image action of the prompt (11), so each step reads its image at the same distance back.
+        return [f"Start: ball under shell {states[0]}"] + [
+            f"Move {i}: image {i}: green shells are {action.replace(' swap ', ' and ')}, so {action} with ball "
+            f"{states[i - 1]} -> {states[i]}" for i, action in enumerate(actions, start=1)]
+    if style == "update":
+        return [_chess_update(action, str(states[i - 1]), str(states[i])) for i, action in enumerate(actions, start=1)]
     if domain == "shell":
         lines = [f"Start: ball under shell {states[0]}"]
         for i, action in enumerate(actions, start=1):
@@ -37,6 +61,28 @@ def _steps(row: dict, domain: str, style: str) -> list[str]:
         action_text = f"MOVE_{i}: {action}, " if transcribe else ""
         lines.append(f"{action_text}BOARD_AFTER_MOVE_{i}: {placement}")
     return lines
+
+
+def _ranks(fen: str) -> dict[int, str]:
+    """{rank number: its placement field}, rank 8 first as FEN writes them."""
+    return {8 - i: rank for i, rank in enumerate(fen.split(" ")[0].split("/"))}
+
+
+def _chess_update(uci: str, before: str, after: str) -> str:
+    """One chess `update` step: the move, the piece it moves, and each rank it changes, old then new.
+
+    A move changes one or two ranks (castling one, en passant the capturing pawn's two); the step restates each
+    changed rank before writing it anew, so the new rank is an edit of text just written, and the final FEN
+    is the start position's ranks with the latest version of each changed one.
+    """
+    import chess
+
+    piece = chess.Board(before).piece_at(chess.parse_square(uci[:2]))
+    old, new = _ranks(before), _ranks(after)
+    start, end = int(uci[1]), int(uci[3])
+    changed = [rank for rank in dict.fromkeys((start, end, *range(8, 0, -1))) if old[rank] != new[rank]]
+    return f"{uci} {piece.symbol() if piece else '?'}: " + ", ".join(
+        f"{rank} {old[rank]} -> {new[rank]}" for rank in changed)
 
 
 def _check_row(row: dict, domain: str, mask: list[bool] | None) -> None:
@@ -62,6 +108,8 @@ def make_demonstration(row: dict, domain: str, style: str = DEFAULT_DEMO_STYLE, 
     if style not in DEMO_STYLES:
         raise DemonstrationError(f"unknown demonstration style {style!r}; expected one of {', '.join(DEMO_STYLES)}")
     _check_row(row, domain, mask)
+    if domain not in STYLE_DOMAINS.get(style, (domain,)):
+        raise DemonstrationError(f"demonstration style {style!r} is for {' and '.join(STYLE_DOMAINS[style])} only")
     lines = _steps(row, domain, style) + [f"FINAL ANSWER: {row['final_state']}"]
     text = "\n".join(lines)
     check_demonstration(text, row, domain)

@@ -18,12 +18,17 @@ LOG_FILE = "warmup_checks.jsonl"
 
 
 class AccuracyStop(TrainerCallback):
-    """Every `every` steps, decode `prompts` greedily; stop training once accuracy >= `threshold`."""
+    """Every `every` steps, decode `prompts` greedily; stop training once `metric` >= `threshold`.
+
+    `metric` is a key of the benchmark's summary (`accuracy`; for chess also `changed_square_accuracy`, which
+    a model copying the initial board cannot raise). Each check's line holds accuracy and, for chess, the
+    changed-square accuracy too.
+    """
 
     def __init__(self, prompts: list[dict], targets: list, domain: str, processor, *, threshold: float,
-                 every: int, max_new_tokens: int, output_dir: str, task: str = "tracking"):
+                 every: int, max_new_tokens: int, output_dir: str, task: str = "tracking", metric: str = "accuracy"):
         self.prompts, self.targets, self.domain, self.processor = prompts, targets, domain, processor
-        self.task = task
+        self.task, self.metric = task, metric
         self.threshold, self.every, self.max_new_tokens = threshold, every, max_new_tokens
         self.path = os.path.join(output_dir, LOG_FILE)
         self.stopped_at: int | None = None
@@ -55,7 +60,8 @@ class AccuracyStop(TrainerCallback):
                                         image_fraction=fraction))
         return cls(prompts, [(row["final_state"], row["initial_state"]) for row in selected], script_args.domain,
                    processor, threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
-                   max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir)
+                   max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir,
+                   metric=script_args.stop_metric)
 
     @classmethod
     def for_perception(cls, script_args, rows, processor, output_dir: str) -> AccuracyStop:
@@ -79,6 +85,11 @@ class AccuracyStop(TrainerCallback):
                    max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir, task="perception")
 
     def accuracy(self, model) -> float:
+        """The stop metric of `model` on the check's prompts."""
+        return self.measure(model)[self.metric]
+
+    def measure(self, model) -> dict:
+        """The check's metrics: {"accuracy": ...} (chess: and "changed_square_accuracy")."""
         from inference.validation import decode_and_score
 
         if self.task == "perception":
@@ -88,18 +99,21 @@ class AccuracyStop(TrainerCallback):
             responses = generate_responses(model, self.processor, self.prompts, max_new_tokens=self.max_new_tokens,
                                            batch_size=max(1, min(len(self.prompts), 128)), progress=False)
             hits = [response.strip() == target for response, target in zip(responses, self.targets)]
-            return sum(hits) / len(hits) if hits else 0.0
-        return decode_and_score(model, self.processor, self.domain, self.prompts, self.targets,
-                                max_new_tokens=self.max_new_tokens, batch_size=max(1, min(len(self.prompts), 128)),
-                                chunk_size=len(self.prompts))["accuracy"]
+            return {"accuracy": sum(hits) / len(hits) if hits else 0.0}
+        summary = decode_and_score(model, self.processor, self.domain, self.prompts, self.targets,
+                                   max_new_tokens=self.max_new_tokens, batch_size=max(1, min(len(self.prompts), 128)),
+                                   chunk_size=len(self.prompts))
+        keys = ("accuracy", "changed_square_accuracy") if self.domain == "chess" else ("accuracy",)
+        return {key: summary.get(key) or 0.0 for key in keys}
 
-    def _record(self, step: int, accuracy: float) -> bool:
+    def _record(self, step: int, metrics: dict) -> bool:
         """Main process: log the check and say whether to stop."""
         with open(self.path, "a") as handle:
-            handle.write(json.dumps({"step": step, "accuracy": accuracy, "count": len(self.prompts)}) + "\n")
-        if accuracy < self.threshold:
+            handle.write(json.dumps({"step": step, **metrics, "count": len(self.prompts)}) + "\n")
+        if metrics[self.metric] < self.threshold:
             return False
-        logger.warning("warm-up stopped at step %d: validation accuracy %.3f >= %.3f", step, accuracy, self.threshold)
+        logger.warning("warm-up stopped at step %d: validation %s %.3f >= %.3f", step, self.metric,
+                       metrics[self.metric], self.threshold)
         return True
 
     def on_step_end(self, args, state, control, **kwargs):
@@ -108,9 +122,9 @@ class AccuracyStop(TrainerCallback):
 
         if state.global_step % self.every:
             return
-        accuracy = decode_during_training(self.trainer, self.accuracy)  # the main process's figure, None elsewhere
+        metrics = decode_during_training(self.trainer, self.measure)  # the main process's figures, None elsewhere
         # Decided once, on the main process, and sent to the others: every process stops after the same step
         # (a process that trained on alone would wait forever for the others' gradients).
-        if decide_on_main(lambda: self._record(state.global_step, accuracy)):
+        if decide_on_main(lambda: self._record(state.global_step, metrics)):
             self.stopped_at = state.global_step
             control.should_training_stop = True

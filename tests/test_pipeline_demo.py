@@ -289,3 +289,18 @@ def test_perception_stage_runs_before_the_warm_up(tmp_path, tiny_gemma3_dir):
     run(validate(config), log=messages.append)
     running = [m.split(":")[0].split()[-1] for m in messages if m.endswith("running")]
     assert running == ["sft", "eval_sft", "grpo", "eval_grpo", "report"]
+
+
+def test_trajectory_actions_generate_longer_games_than_the_prompts_use(tmp_path, tiny_gemma3_dir):
+    from data_gen.loader import load_split
+    from pipeline.stages import Paths, generate_data
+
+    config = tiny_config(tmp_path / "run", tiny_gemma3_dir)
+    config["data"].update(num_actions=2, trajectory_actions=5)
+    config = validate(config)
+    generate_data(config, Paths.of(config))
+    rows = load_split("shell", str(Paths.of(config).data), "test", images=False)
+    assert {len(row["actions"]) for row in rows} == {5}
+    config["data"]["trajectory_actions"] = 1
+    with pytest.raises(ConfigError, match="data.trajectory_actions: 1 is fewer than data.num_actions"):
+        validate(config)

@@ -82,11 +82,41 @@ def test_reaching_the_threshold_stops_training(shell_dataset_dir, tiny_gemma3_di
     from transformers import AutoModelForImageTextToText
 
     class Measured(AccuracyStop):
-        def accuracy(self, model):
-            return 0.75
+        def measure(self, model):
+            return {"accuracy": 0.75}
 
     stop = _stop(shell_dataset_dir, tmp_path, 0.7, model=AutoModelForImageTextToText.from_pretrained(tiny_gemma3_dir))
     stop.__class__ = Measured
     control = SimpleNamespace(should_training_stop=False)
     stop.on_step_end(None, SimpleNamespace(global_step=10, is_world_process_zero=True), control, model=None)
     assert control.should_training_stop is True and stop.stopped_at == 10
+
+
+def test_chess_checks_log_changed_squares_and_can_stop_on_them(chess_dataset_dir, tiny_gemma3_dir, tmp_path):
+    from accelerate import Accelerator
+
+    from models.loading import load_model_and_processor
+
+    args = ScriptArguments(domain="chess", dataset_path=str(chess_dataset_dir), num_actions=3, stop_at_accuracy=0.7,
+                           stop_metric="changed_square_accuracy", stop_check_every=1, stop_check_examples=4,
+                           stop_check_max_new_tokens=8)
+    args.validate()
+    stop = AccuracyStop.from_script_args(args, None, str(chess_dataset_dir), str(tmp_path))
+    model, _ = load_model_and_processor(tiny_gemma3_dir)
+    stop.bind(SimpleNamespace(accelerator=Accelerator(cpu=True), model_wrapped=model,
+                              args=SimpleNamespace(gradient_checkpointing_kwargs=None)))
+    for step, metrics in ((1, {"accuracy": 0.95, "changed_square_accuracy": 0.5}),
+                          (2, {"accuracy": 0.9, "changed_square_accuracy": 0.75})):
+        stop.measure = lambda model, metrics=metrics: metrics
+        control = SimpleNamespace(should_training_stop=False)
+        stop.on_step_end(None, SimpleNamespace(global_step=step, is_world_process_zero=True), control)
+        assert control.should_training_stop is (step == 2)  # per-square 0.95 does not stop it: changed squares do
+    lines = [json.loads(line) for line in (tmp_path / LOG_FILE).read_text().splitlines()]
+    assert lines[1] == {"step": 2, "accuracy": 0.9, "changed_square_accuracy": 0.75, "count": 4}
+
+
+@pytest.mark.parametrize("kwargs", [{"stop_metric": "exact"}, {"stop_metric": "changed_square_accuracy"},
+                                    {"domain": "chess", "task": "perception", "stop_metric": "changed_square_accuracy"}])
+def test_stop_metric_must_exist_for_the_task(kwargs):
+    with pytest.raises(ValueError, match="stop_metric"):
+        ScriptArguments(dataset_path="data/x", **kwargs).validate()

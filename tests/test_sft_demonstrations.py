@@ -125,3 +125,80 @@ def test_a_row_that_cannot_score_one_stops_the_dataset():
     bad["final_state"] = 5
     with pytest.raises(DemonstrationError, match="'bad'"):
         build_sft_examples([good, bad], "shell", num_actions=4, num_demonstrations=None, modality="text")
+
+
+def test_shell_update_formats():
+    row = {"example_id": "s", "initial_state": 2, "actions": ["1 swap 2", "2 swap 3"], "states": [2, 1, 1],
+           "final_state": 1}
+    assert make_demonstration(row, "shell", "update") == (
+        "Start: ball under shell 2\n1 swap 2: ball 2 -> 1\n2 swap 3: ball 1 -> 1\nFINAL ANSWER: 1")
+    assert make_demonstration(row, "shell", "numbered-update") == (
+        "Start: ball under shell 2\nMove 1: image 1: green shells are 1 and 2, so 1 swap 2 with ball 2 -> 1\n"
+        "Move 2: image 2: green shells are 2 and 3, so 2 swap 3 with ball 1 -> 1\nFINAL ANSWER: 1")
+    for length in (0, 1, 10):
+        shell = shell_row(length, images=False)
+        for style in ("update", "numbered-update"):
+            assert parse_shell_answer(make_demonstration(shell, "shell", style)) == shell["final_state"]
+    with pytest.raises(DemonstrationError, match="'numbered-update' is for shell only"):
+        make_demonstration(chess_row(2, images=False), "chess", "numbered-update")
+
+
+def test_an_update_step_is_as_many_tiny_tokens_as_the_prompt_line_of_its_swap(tiny_gemma3_dir):
+    from transformers import AutoProcessor
+
+    tokenizer = AutoProcessor.from_pretrained(tiny_gemma3_dir).tokenizer
+    row = shell_row(10, images=False)
+    answer = make_demonstration(row, "shell", "update")
+    prompt = build_prompt(row, "shell")["prompt"][0]["content"][0]["text"]
+    listed = prompt.split("Here are the moves played:\n", 1)[1].split("\n\n", 1)[0]
+    steps = answer.split("\n", 1)[1].rsplit("\nFINAL ANSWER", 1)[0] + "\n"
+    step_ids = tokenizer(steps, add_special_tokens=False)["input_ids"]
+    assert len(step_ids) == len(tokenizer(listed + "\n", add_special_tokens=False)["input_ids"]) == 40
+    # the swap's second shell and the old position share a token; the new position (and newline) is the next
+    first = [tokenizer.decode([i]) for i in step_ids[:4]]
+    assert first == [row["actions"][0][0], " swap ", f"{row['actions'][0][-1]}: ball {row['states'][0]}",
+                     f" -> {row['states'][1]}\n"]
+    numbered = make_demonstration(row, "shell", "numbered-update").splitlines()[1] + "\n"
+    ids = tokenizer(numbered, add_special_tokens=False)["input_ids"]
+    x, y = row["actions"][0].split(" swap ")
+    # eleven tokens, as many as an image action of the prompt at 4 image tokens: the step's number, its image's,
+    # the two green shells read from it, the swap with the old position, then the new position
+    assert [tokenizer.decode([i]) for i in ids] == [
+        "Move 1: ", "image 1: ", "green ", "shells ", "are ", x, " and ", y, ", so ",
+        f"{row['actions'][0]} with ball {row['states'][0]}", f" -> {row['states'][1]}\n"]
+
+
+def _chess_game(moves, start=None):
+    import chess
+
+    board = chess.Board(start) if start else chess.Board()
+    states = [board.fen()]
+    for move in moves:
+        board.push_uci(move)
+        states.append(board.fen())
+    return {"example_id": "c", "initial_state": states[0], "actions": list(moves), "states": states,
+            "final_state": states[-1]}
+
+
+def test_chess_update_restates_each_changed_rank_before_writing_it():
+    game = _chess_game(["e2e4", "d7d5", "e4d5", "g8f6", "g1f3", "f6d5", "f1c4", "c7c6", "e1g1"])
+    assert make_demonstration(game, "chess", "update").splitlines() == [
+        "e2e4 P: 2 PPPPPPPP -> PPPP1PPP, 4 8 -> 4P3",
+        "d7d5 p: 7 pppppppp -> ppp1pppp, 5 8 -> 3p4",
+        "e4d5 P: 4 4P3 -> 8, 5 3p4 -> 3P4",
+        "g8f6 n: 8 rnbqkbnr -> rnbqkb1r, 6 8 -> 5n2",
+        "g1f3 N: 1 RNBQKBNR -> RNBQKB1R, 3 8 -> 5N2",
+        "f6d5 n: 6 5n2 -> 8, 5 3P4 -> 3n4",  # a capture: the captured piece is overwritten
+        "f1c4 B: 1 RNBQKB1R -> RNBQK2R, 4 8 -> 2B5",
+        "c7c6 p: 7 ppp1pppp -> pp2pppp, 6 8 -> 2p5",
+        "e1g1 K: 1 RNBQK2R -> RNBQ1RK1",  # castling: king and rook on one rank
+        f"FINAL ANSWER: {game['final_state']}",
+    ]
+    en_passant = _chess_game(["e5d6"], "rnbqkbnr/ppp1pppp/8/3pP3/8/8/PPPP1PPP/RNBQKBNR w KQkq d6 0 3")
+    assert make_demonstration(en_passant, "chess", "update").splitlines()[0] == "e5d6 P: 5 3pP3 -> 8, 6 8 -> 3P4"
+    promotion = _chess_game(["b7a8q"], "rn2kbnr/pP3ppp/8/8/8/8/PPPP1PPP/RNBQKBNR w KQkq - 0 7")
+    assert make_demonstration(promotion, "chess", "update").splitlines()[0] == (
+        "b7a8q P: 7 pP3ppp -> p4ppp, 8 rn2kbnr -> Qn2kbnr")
+    for length in (0, 1, 10):
+        row = chess_row(length, images=False)
+        assert parse_chess_answer(make_demonstration(row, "chess", "update")) == row["final_state"]

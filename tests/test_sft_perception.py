@@ -65,6 +65,21 @@ def test_perception_check_scores_each_distinct_validation_image(chess_dataset_di
     assert json.loads((tmp_path / LOG_FILE).read_text()) == {"step": 2, "accuracy": 0.0, "count": 5}
     assert control.should_training_stop is False
 
-    stop.accuracy = lambda model: 1.0  # a model that reads every image right
+    stop.measure = lambda model: {"accuracy": 1.0}  # a model that reads every image right
     stop.on_step_end(None, SimpleNamespace(global_step=4, is_world_process_zero=True), control, model=model)
     assert control.should_training_stop is True and stop.stopped_at == 4
+
+
+def test_encoded_images_are_encoded_once_per_distinct_image():
+    from PIL import Image
+
+    from sft_warmup.dataset import EncodedImages
+
+    encode = EncodedImages()
+    red, blue = Image.new("RGB", (8, 8), (255, 0, 0)), Image.new("RGB", (8, 8), (0, 0, 255))
+    first = encode([red, blue, red.copy()])
+    assert first[0]["bytes"] is first[2]["bytes"] and first[0]["bytes"] != first[1]["bytes"]
+    assert len(encode._bytes) == 2
+    import io
+
+    assert Image.open(io.BytesIO(first[1]["bytes"])).convert("RGB").tobytes() == blue.tobytes()
