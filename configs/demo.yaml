@@ -31,7 +31,7 @@ sft:
   # position restated right before the new one. All demonstrations are ten swaps long (no length curriculum), so
   # every step reads its swap at the same distance back.
   demo_style: update
-  stop_at_accuracy: 0.6    # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
+  stop_at_accuracy: 0.85   # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
                            # chance to 100% within 10-20 steps, somewhere between steps 50 and 110 by seed
   stop_check_every: 5
   stop_check_examples: 100
@@ -56,13 +56,13 @@ grpo:
   dtype: float32
   attn_implementation: sdpa
   optim: adafactor
-  learning_rate: 5.0e-5    # Adafactor's first updates move every weight by about +-lr: 5e-4 wrecks the warm-up in one step
-  lr_scheduler_type: constant
-  warmup_steps: 0
-  per_device_train_batch_size: 32    # 4 prompts x 8 completions per step
+  learning_rate: 1.0e-4    # with a 10-step warm-up: Adafactor's first updates move every weight by about +-lr
+  lr_scheduler_type: constant_with_warmup
+  warmup_steps: 10
+  per_device_train_batch_size: 64    # 8 prompts x 8 completions per step
   gradient_accumulation_steps: 1
   num_generations: 8
-  max_steps: 60
+  max_steps: 100
   beta: 0.0                # no reference model: saves a forward pass per step
   loss_type: dapo
   scale_rewards: group

@@ -48,17 +48,20 @@ perception:                # one swap image -> its `x swap y` text (the benchmar
   report_to: []
   disable_tqdm: false
 
-sft:                       # the demo's text warm-up
+sft:                       # the demo's text warm-up (configs/demo.yaml)
   num_demonstrations: 6000
-  demo_style: transcribe-then-track
-  min_num_actions: 1
-  stop_at_accuracy: 0.8
-  stop_check_every: 10
+  # `1 swap 2: ball 1 -> 2` per swap: four tokens, as many as the prompt's line of that swap, and the old
+  # position restated right before the new one. All demonstrations are ten swaps long (no length curriculum), so
+  # every step reads its swap at the same distance back.
+  demo_style: update
+  stop_at_accuracy: 0.85   # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
+                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 110 by seed
+  stop_check_every: 5
   stop_check_examples: 100
-  stop_check_max_new_tokens: 128
+  stop_check_max_new_tokens: 64  # a ten-swap trace is 45 tokens
   dtype: float32
-  attn_implementation: sdpa
-  num_train_epochs: 3
+  attn_implementation: sdpa  # ~1.3x faster than eager on CPU; text sequences stay inside the 512-token window
+  max_steps: 300           # a cap: the stop above comes first (linear decay over these steps)
   learning_rate: 3.0e-3
   lr_scheduler_type: linear
   warmup_steps: 20
@@ -76,20 +79,20 @@ grpo:                      # plain text GRPO, as the demo's; every GRPO recipe s
   dtype: float32
   attn_implementation: sdpa
   optim: adafactor
-  learning_rate: 5.0e-5
-  lr_scheduler_type: constant
-  warmup_steps: 0
-  per_device_train_batch_size: 32
+  learning_rate: 1.0e-4    # with a 10-step warm-up: Adafactor's first updates move every weight by about +-lr
+  lr_scheduler_type: constant_with_warmup
+  warmup_steps: 10
+  per_device_train_batch_size: 64    # 8 prompts x 8 completions per step
   gradient_accumulation_steps: 1
   num_generations: 8
-  max_steps: 60
+  max_steps: 100
   beta: 0.0
   loss_type: dapo
   scale_rewards: group
   temperature: 1.0
   top_p: 1.0
   top_k: 0
-  max_completion_length: 128
+  max_completion_length: 64
   mask_truncated_completions: false
   max_grad_norm: 1.0
   bf16: false

@@ -15,7 +15,6 @@ if __package__ in (None, ""):  # run as a script: make the project importable wi
 
 from trl import GRPOConfig, ModelConfig  # noqa: E402
 
-from common.cli import report_error  # noqa: E402
 from grpo.config import ScriptArguments  # noqa: E402
 from grpo.report import EVAL_LOG_NAME  # noqa: E402
 
@@ -176,19 +175,9 @@ def train(script_args, training_args, model_args, prepared=None) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from training.args import input_errors
-    from training.distributed import end_processes
+    from training.entry import run_entry_point
 
-    try:
-        script_args, training_args, model_args = parse_args(argv)
-        logging.basicConfig(level=logging.INFO if training_args.should_log else logging.WARNING,
-                            format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-        prepared = prepare(script_args, training_args, model_args)
-    except input_errors() as error:
-        return report_error(error)
-    train(script_args, training_args, model_args, prepared)
-    end_processes()
-    return 0
+    return run_entry_point(parse_args, prepare, train, argv)
 
 
 if __name__ == "__main__":

@@ -20,14 +20,21 @@ TRAIN_SPLIT = "train"
 _CHUNK = 64  # rows built per Arrow chunk, so 1,000 ten-image examples never sit in memory as PIL images
 
 
-def sft_features(domain: str) -> datasets.Features:
-    state = datasets.Value("string") if domain == "chess" else datasets.Value("int64")
+def _conversation_features() -> dict:
+    """The columns every SFT example has: the prompt, its completion, its images and its id."""
     part = {"type": datasets.Value("string"), "text": datasets.Value("string")}
-    return datasets.Features({
+    return {
         "prompt": datasets.List({"role": datasets.Value("string"), "content": datasets.List(part)}),
         "completion": datasets.List({"role": datasets.Value("string"), "content": datasets.Value("string")}),
         "images": datasets.List(datasets.Image()),
         "example_id": datasets.Value("string"),
+    }
+
+
+def sft_features(domain: str) -> datasets.Features:
+    state = datasets.Value("string") if domain == "chess" else datasets.Value("int64")
+    return datasets.Features({
+        **_conversation_features(),
         "initial_state": state,
         "final_state": state,
     })
@@ -145,14 +152,7 @@ def build_sft_dataset(domain: str, *, dataset_path: str | None, split: str = TRA
 
 
 def perception_features() -> datasets.Features:
-    part = {"type": datasets.Value("string"), "text": datasets.Value("string")}
-    return datasets.Features({
-        "prompt": datasets.List({"role": datasets.Value("string"), "content": datasets.List(part)}),
-        "completion": datasets.List({"role": datasets.Value("string"), "content": datasets.Value("string")}),
-        "images": datasets.List(datasets.Image()),
-        "example_id": datasets.Value("string"),
-        "action": datasets.Value("string"),
-    })
+    return datasets.Features({**_conversation_features(), "action": datasets.Value("string")})
 
 
 def perception_example(domain: str, action: str, image, example_id: str) -> dict:

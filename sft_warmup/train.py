@@ -18,7 +18,7 @@ if __package__ in (None, ""):  # run as a script: make the project importable wi
 
 from trl import ModelConfig, SFTConfig  # noqa: E402
 
-from common.cli import UsageError, one_line, report_error  # noqa: E402
+from common.cli import UsageError, one_line  # noqa: E402
 from sft_warmup.config import ScriptArguments  # noqa: E402
 from sft_warmup.early_stop import LOG_FILE as CHECKS_NAME  # noqa: E402
 
@@ -195,17 +195,9 @@ def train(script_args, training_args, model_args, prepared=None) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from training.args import input_errors
-    from training.distributed import end_processes
+    from training.entry import run_entry_point
 
-    try:
-        script_args, training_args, model_args = parse_args(argv)
-        prepared = prepare(script_args, training_args, model_args)
-    except input_errors() as error:
-        return report_error(error)
-    train(script_args, training_args, model_args, prepared)
-    end_processes()
-    return 0
+    return run_entry_point(parse_args, prepare, train, argv)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ import yaml
 from pipeline.config import ConfigError
 from pipeline.transfer import load, main, recipe_order, run
 from tests.test_pipeline_demo import tiny_config
+from tests.oracles import shell_oracle
 
 SFT_STAGE = {"dtype": "float32", "max_steps": 1, "per_device_train_batch_size": 4, "learning_rate": 1e-3,
              "logging_steps": 1, "bf16": False, "use_cpu": True, "report_to": [], "disable_tqdm": True}
@@ -38,13 +39,6 @@ def _write(tmp_path, config) -> str:
     return str(path)
 
 
-def _shell_oracle(prompt) -> str:
-    text = "".join(part.get("text", "") for part in prompt["prompt"][-1]["content"])
-    ball = int(text.split("The initial state is: ")[1][0])
-    for line in text.split("Here are the moves played:\n")[1].split("\n\n")[0].splitlines():
-        a, _, b = line.split()
-        ball = {int(a): int(b), int(b): int(a)}.get(ball, ball)
-    return f"FINAL ANSWER: {ball}"
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +55,7 @@ def transfer_run(tmp_path_factory, tiny_gemma3_dir):
         # The toy model has learnt nothing: the self-distillation stage decodes its text answers through here
         # (the evaluations hold their own reference to the real function), as if it tracked on text.
         if all(not p.get("images") and "Here are the moves played" in str(p["prompt"]) for p in prompts):
-            return [_shell_oracle(p) for p in prompts]
+            return [shell_oracle(p) for p in prompts]
         return real(model, processor, prompts, **kwargs)
 
     patch = pytest.MonkeyPatch()

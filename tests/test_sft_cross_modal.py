@@ -11,6 +11,7 @@ from sft_warmup.dataset import build_sft_dataset, build_sft_examples, training_r
 from sft_warmup.demonstrations import make_demonstration
 from sft_warmup.self_distill import RECORD_FILE, kept_answers, own_text_answers, read_records, write_records
 from sft_warmup.train import main
+from tests.oracles import shell_oracle
 
 TINY_SHELL_TEXT = "configs/sft_shell_text_tiny.yaml"
 
@@ -111,14 +112,6 @@ def test_bad_cross_modal_options_are_one_error_line(extra, message, capsys, tmp_
     assert not (tmp_path / "out").exists()
 
 
-def _shell_oracle(prompt) -> str:
-    """The right answer to a shell text prompt, read off the prompt itself."""
-    text = "".join(part.get("text", "") for part in prompt["prompt"][-1]["content"])
-    ball = int(text.split("The initial state is: ")[1][0])
-    for line in text.split("Here are the moves played:\n")[1].split("\n\n")[0].splitlines():
-        a, _, b = line.split()
-        ball = {int(a): int(b), int(b): int(a)}.get(ball, ball)
-    return f"FINAL ANSWER: {ball}"
 
 
 def _sft_argv(model_dir, data_dir, out, *extra):
@@ -132,7 +125,7 @@ def test_self_distillation_stage_trains_on_image_prompts(tiny_gemma3_dir, shell_
     import inference.generate
 
     def right_on_text(model, processor, prompts, **kwargs):  # the random tiny model as if it tracked on text
-        return [_shell_oracle(prompt) for prompt in prompts]
+        return [shell_oracle(prompt) for prompt in prompts]
 
     monkeypatch.setattr(inference.generate, "generate_responses", right_on_text)
     out = tmp_path / "distilled"
