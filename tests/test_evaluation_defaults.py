@@ -64,26 +64,36 @@ def test_hf_generation_reports_truncation(tiny_gemma3_dir):
     rows = [{"example_id": f"e{i}", "initial_state": 1 + i % 3, "actions": ["1 swap 2"] * (1 + i)} for i in range(3)]
     prompts = [build_prompt(row, "shell", "zero-shot") for row in rows]
     stop = model.generation_config.eos_token_id
-    calls = []
+    calls, generated = [], []
+    original_generate = model.generate
+
+    def recording_generate(**inputs):  # the new token ids of each batch, in the batch's order
+        output = original_generate(**inputs)
+        generated.extend(output[:, inputs["input_ids"].shape[1]:].tolist())
+        return output
+
+    model.generate = recording_generate
 
     def run(max_new_tokens):
         calls.clear()
-        texts = backend.generate(prompts, max_new_tokens=max_new_tokens, progress=False,
-                                 on_batch=lambda *args: calls.append(args))
+        generated.clear()
+        backend.generate(prompts, max_new_tokens=max_new_tokens, progress=False,
+                         on_batch=lambda *args: calls.append(args))
+        order = [i for indices, _, _ in calls for i in indices]
         flags = {i: cut for indices, _, cuts in calls for i, cut in zip(indices, cuts)}
-        return texts, [flags[i] for i in range(len(prompts))]
+        ids = dict(zip(order, generated))
+        return [ids[i] for i in range(len(prompts))], [flags[i] for i in range(len(prompts))]
 
     try:
         model.generation_config.eos_token_id = None  # nothing ends a response: every one is cut by the limit
-        texts, flags = run(2)
-        assert flags == [True] * 3
-        # make the first token of the first response the end of sequence: that response stops, the others
-        # (which never write it) are cut
-        first = backend.processor.tokenizer(texts[0], add_special_tokens=False)["input_ids"][0]
-        others = [backend.processor.tokenizer(t, add_special_tokens=False)["input_ids"] for t in texts[1:]]
-        assert not any(first in ids for ids in others)  # the tiny model's responses differ from the start
+        written, flags = run(2)
+        assert flags == [True] * 3 and all(len(ids) == 2 for ids in written)
+        # make the first token of the first response the end of sequence: that response stops, and so does any
+        # other that writes it within the limit; the rest are cut
+        first = written[0][0]
         model.generation_config.eos_token_id = first
         _, flags = run(2)
-        assert flags == [False, True, True]
+        assert flags == [first not in ids for ids in written]
+        assert flags[0] is False
     finally:
         model.generation_config.eos_token_id = stop

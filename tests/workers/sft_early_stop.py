@@ -17,7 +17,7 @@ from sft_warmup.early_stop import AccuracyStop
 
 
 def main(argv: list[str]) -> int:
-    AccuracyStop.accuracy = lambda self, model: 1.0 if PartialState().is_main_process else 0.0
+    AccuracyStop.measure = lambda self, model: {self.metric: 1.0 if PartialState().is_main_process else 0.0}
     original = SFTTrainer.train
 
     def train_and_record(self, *args, **kwargs):
