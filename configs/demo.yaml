@@ -31,9 +31,10 @@ sft:
   # position restated right before the new one. All demonstrations are ten swaps long (no length curriculum), so
   # every step reads its swap at the same distance back.
   demo_style: update
-  stop_at_accuracy: 0.85   # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
-                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 110 by seed
-  stop_check_every: 5
+  stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
+                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 200 by seed
+  stop_check_every: 2      # checked every 5 steps it went from 75% to 99% between two checks, leaving GRPO
+                           # too few wrong answers to show a significant gain
   stop_check_examples: 100
   stop_check_max_new_tokens: 64  # a ten-swap trace is 45 tokens
   dtype: float32
@@ -57,7 +58,9 @@ grpo:
   attn_implementation: sdpa
   optim: adafactor
   learning_rate: 1.0e-4    # with a 10-step warm-up: Adafactor's first updates move every weight by about +-lr
-  lr_scheduler_type: constant_with_warmup
+  lr_scheduler_type: cosine  # decays to 0 by max_steps: Adafactor's updates do not shrink as the groups become all
+                             # right (it normalises the gradient), and at a constant 1e-4 seed 1 went from 100% of
+                             # its validation checks at step 80 to 80% at step 100
   warmup_steps: 10
   per_device_train_batch_size: 64    # 8 prompts x 8 completions per step
   gradient_accumulation_steps: 1

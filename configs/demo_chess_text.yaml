@@ -27,9 +27,12 @@ evaluation:
 
 sft:
   num_demonstrations: 2500
-  demo_style: track
+  # `e2e4 P: 2 PPPPPPPP -> PPPP1PPP, 4 8 -> 4P3` per move: the rank each move changes, old then new, so every new
+  # rank is an edit of text just written (seed 0: changed squares 74% at step 250; with `track`, a whole board
+  # per move, 0-3% at step 120)
+  demo_style: update
   stop_at_accuracy: 0.7
-  stop_metric: changed_square_accuracy
+  stop_metric: changed_square_accuracy  # a model that copies the initial board scores 91% per square here
   stop_check_every: 10
   stop_check_examples: 100
   stop_check_max_new_tokens: 256
@@ -48,7 +51,7 @@ sft:
   disable_tqdm: false
 
 grpo:
-  num_train_trajectories: 4000
+  num_train_trajectories: 2800   # of the 2,858 distinct three-move openings in the 20,000 training games
   prompt_style: chain-of-thought
   dtype: float32
   attn_implementation: sdpa

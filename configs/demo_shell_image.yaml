@@ -23,7 +23,7 @@ evaluation:
   limit: 500               # test examples per modality (official selection rule)
   modalities: [text, image]
   batch_size: 100
-  max_new_tokens: 64       # a ten-swap `update` trace is 45 tokens; a random model never stops on its own
+  max_new_tokens: 160      # a ten-swap `numbered-update` trace is 115 tokens; a random model never stops on its own
   samples_per_stage: 3
 
 perception:                # first, the benchmark's perception question: one swap image -> `1 swap 2`
@@ -34,11 +34,11 @@ perception:                # first, the benchmark's perception question: one swa
   stop_check_max_new_tokens: 8
   dtype: float32
   attn_implementation: sdpa
-  max_steps: 150          # a cap: it reads all three by step 60-80 (seeds 0-2)
+  num_train_epochs: 3      # a cap of 900 steps: it may sit at two swaps in three for hundreds of steps first
   learning_rate: 1.0e-3    # the random vision tower learns at this rate; at 2e-3 and above it may not at all
-  lr_scheduler_type: constant_with_warmup
-  warmup_steps: 10
-  per_device_train_batch_size: 32
+  lr_scheduler_type: constant
+  warmup_steps: 0
+  per_device_train_batch_size: 16
   logging_steps: 10
   bf16: false
   use_cpu: true
@@ -51,14 +51,13 @@ sft:
   # many as an image action of the prompt, so every step reads its image at the same distance back; the swap
   # (with the old position) is one token and the new position the next.
   demo_style: numbered-update
-  stop_at_accuracy: 0.6    # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
-                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 110 by seed
-  stop_check_every: 5
+  stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO
+  stop_check_every: 4
   stop_check_examples: 100
-  stop_check_max_new_tokens: 64  # a ten-swap trace is 45 tokens
+  stop_check_max_new_tokens: 160  # a ten-swap trace is 115 tokens
   dtype: float32
   attn_implementation: sdpa  # ~1.3x faster than eager on CPU; text sequences stay inside the 512-token window
-  max_steps: 300           # a cap: the stop above comes first (linear decay over these steps)
+  max_steps: 400           # a cap: the stop above comes first (linear decay over these steps)
   learning_rate: 3.0e-3
   lr_scheduler_type: linear
   warmup_steps: 20
@@ -76,9 +75,9 @@ grpo:
   dtype: float32
   attn_implementation: sdpa
   optim: adafactor
-  learning_rate: 5.0e-5    # Adafactor's first updates move every weight by about +-lr: 5e-4 wrecks the warm-up in one step
-  lr_scheduler_type: constant
-  warmup_steps: 0
+  learning_rate: 1.0e-4    # with a 10-step warm-up, as the text recipe: Adafactor's first updates move every weight by about +-lr
+  lr_scheduler_type: constant_with_warmup
+  warmup_steps: 10
   per_device_train_batch_size: 32    # 4 prompts x 8 completions per step
   gradient_accumulation_steps: 1
   num_generations: 8
@@ -89,7 +88,7 @@ grpo:
   temperature: 1.0
   top_p: 1.0
   top_k: 0
-  max_completion_length: 64
+  max_completion_length: 160
   mask_truncated_completions: false
   max_grad_norm: 1.0
   bf16: false
@@ -102,6 +101,6 @@ grpo:
   eval_every_steps: 20
   eval_num_examples: 64
   eval_modalities: [text, image]
-  eval_max_new_tokens: 64
+  eval_max_new_tokens: 160
   eval_batch_size: 64
   cross_modal_eval_on_start: true

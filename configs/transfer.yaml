@@ -48,14 +48,14 @@ perception:                # one swap image -> its `x swap y` text (the benchmar
   report_to: []
   disable_tqdm: false
 
-sft:                       # the demo's text warm-up (configs/demo.yaml)
+sft:                       # the demo's text warm-up (configs/demo.yaml), checked every 5 steps
   num_demonstrations: 6000
   # `1 swap 2: ball 1 -> 2` per swap: four tokens, as many as the prompt's line of that swap, and the old
   # position restated right before the new one. All demonstrations are ten swaps long (no length curriculum), so
   # every step reads its swap at the same distance back.
   demo_style: update
   stop_at_accuracy: 0.85   # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
-                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 110 by seed
+                           # chance to 100% within 10-20 steps (seed 0, after the perception warm-up: step 200)
   stop_check_every: 5
   stop_check_examples: 100
   stop_check_max_new_tokens: 64  # a ten-swap trace is 45 tokens
@@ -73,7 +73,7 @@ sft:                       # the demo's text warm-up (configs/demo.yaml)
   report_to: []
   disable_tqdm: false
 
-grpo:                      # plain text GRPO, as the demo's; every GRPO recipe starts from this section
+grpo:                      # plain text GRPO, the demo's at a constant rate; every GRPO recipe starts from this section
   num_train_trajectories: 8000
   prompt_style: chain-of-thought
   dtype: float32

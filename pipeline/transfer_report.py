@@ -141,6 +141,14 @@ def headline(summary: dict) -> str:
     return line + (f"; goal met by {', '.join(met)}" if met else "; goal not met")
 
 
+def invalid_sentence(summary: dict) -> str:
+    """How many image-prompt answers of each model do not parse: an accuracy below chance comes from these."""
+    parts = [f"{name} {entry['image'].get('invalid_count', 0)}"
+             for name, entry in [("before GRPO", summary["before"]), *summary["recipes"].items()]]
+    count = summary["recipes"][PLAIN]["image"].get("count", 0)
+    return f"Image-prompt answers that do not parse, of {count}: " + ", ".join(parts) + "."
+
+
 def _cell(entry: dict) -> str:
     lower, upper = entry.get("accuracy_ci_lower"), entry.get("accuracy_ci_upper")
     if lower is None or upper is None:
@@ -291,8 +299,7 @@ def write_transfer_report(config: dict, transfer: dict, root: Path, trunk: Paths
         results_table(summary),
         "",
         f"Random guessing scores {100 * summary['chance']:.1f}% (one shell in three, on these test rows): a recipe "
-        "near it on images has recovered the answer format, not the tracking. Plain text GRPO falls below it on "
-        "images because most of its image-prompt answers do not parse at all.",
+        "near it on images has recovered the answer format, not the tracking. " + invalid_sentence(summary),
         "",
         "Actions restated right: the share of actions that the answers write out correctly at their own step "
         "(`Move i: x swap y`, the warm-up's answer format), i.e. how well the model reads the actions in context, "

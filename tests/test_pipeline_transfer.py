@@ -114,6 +114,10 @@ def test_report_and_figures(transfer_run):
         assert text in report, text
     for name in ("accuracy.png", "cka_by_layer.png", "probe_transfer.png"):
         assert (out / name).stat().st_size > 0
+    summary = json.loads((out / "summary.json").read_text())
+    invalid = summary["recipes"]["plain"]["image"]["invalid_count"]
+    assert f"do not parse, of {summary['recipes']['plain']['image']['count']}: before GRPO " in report
+    assert f", plain {invalid}," in report  # the counts come from the evaluations, not a fixed sentence
     for name in ("sft", "plain", "alignment", "self_distillation"):
         assert (out / "representations" / name / "representations.json").is_file()
 
