@@ -7,6 +7,7 @@ import os
 import re
 from pathlib import Path
 
+from pipeline.report import interval_errors
 from pipeline.stages import Paths, example_scores, sample_responses
 from pipeline.stats import mcnemar_exact, paired_outcomes, paired_scores, paired_wilcoxon
 
@@ -233,10 +234,7 @@ def accuracy_figure(path: Path, summary: dict) -> Path:
     for k, (modality, colour) in enumerate((("text", "C0"), ("image", "C1"))):
         xs = [i + (k - 0.5) * 0.38 for i in range(len(names))]
         ys = [100 * e[modality]["accuracy"] for e in entries]
-        low = [100 * (e[modality]["accuracy"] - (e[modality].get("accuracy_ci_lower") or e[modality]["accuracy"]))
-               for e in entries]
-        high = [100 * ((e[modality].get("accuracy_ci_upper") or e[modality]["accuracy"]) - e[modality]["accuracy"])
-                for e in entries]
+        low, high = zip(*(interval_errors(e[modality], "accuracy") for e in entries))
         ax.bar(xs, ys, width=0.38, color=colour, yerr=[low, high], capsize=2,
                label=f"{modality} ({'trained' if modality == 'text' else 'held out'})")
     ax.set_xticks(range(len(names)))

@@ -164,3 +164,12 @@ def test_command_line_overrides_apply_to_the_trunk(tmp_path, tiny_gemma3_dir):
     trunk, _, root = load(path, output_dir=str(tmp_path / "elsewhere"), num_threads=2)
     assert root == tmp_path / "elsewhere" and trunk["output_dir"] == str(tmp_path / "elsewhere" / "trunk")
     assert trunk["num_threads"] == 2
+
+
+def test_accuracy_figure_takes_bounds_that_miss_their_value_by_a_rounding_error(tmp_path):
+    from pipeline.transfer_report import accuracy_figure
+
+    perfect = {"accuracy": 1.0, "accuracy_ci_lower": 0.992, "accuracy_ci_upper": 0.9999999999999999}
+    none = {"accuracy": 0.0, "accuracy_ci_lower": 4e-19, "accuracy_ci_upper": 0.0076}
+    summary = {"before": {"text": perfect, "image": none}, "recipes": {"plain": {"text": perfect, "image": none}}}
+    assert accuracy_figure(tmp_path / "accuracy.png", summary).stat().st_size > 0
