@@ -52,16 +52,19 @@ def paired_test(domain: str, before: dict, after: dict) -> dict:
 
 
 # The step lines of the warm-up's `transcribe-then-track` answers (sft_warmup.demonstrations): each restates its action.
-_STEP = {"shell": re.compile(r"Move (\d+): ([1-3] swap [1-3])"),
-         "chess": re.compile(r"MOVE_(\d+): ([a-h][1-8][a-h][1-8][qrbn]?)")}
+# A step's action at the start of its line, in every demonstration style: `Move i: x swap y, ...` (transcribe),
+# `x swap y: ball a -> b` (update), `Move i: image i: green shells are x and y, so x swap y ...` (numbered-update);
+# chess `MOVE_i: e2e4, ...` (transcribe) and `e2e4 P: ...` (update). The k-th such line is step k.
+_STEP = {"shell": re.compile(r"^(?:Move \d+: )?(?:image \d+: [^\n]*?so )?([1-3] swap [1-3])\b", re.MULTILINE),
+         "chess": re.compile(r"^(?:MOVE_\d+: )?([a-h][1-8][a-h][1-8][qrbn]?)\b", re.MULTILINE)}
 
 
 def transcription_rate(records: list[dict], domain: str) -> float | None:
-    """Share of actions the answers restate correctly at their own step ("Move i: x swap y"): how well the model
-    reads the actions in context, apart from tracking the state through them. None when no answer restates any."""
+    """Share of actions the answers restate correctly at their own step: how well the model reads the actions in
+    context, apart from tracking the state through them. None when no answer restates any."""
     correct = total = restated = 0
     for record in records:
-        steps = {int(i): action for i, action in _STEP[domain].findall(record.get("response") or "")}
+        steps = dict(enumerate(_STEP[domain].findall(record.get("response") or ""), start=1))
         restated += bool(steps)
         for i, action in enumerate(record.get("actions") or [], start=1):
             total += 1
@@ -300,8 +303,8 @@ def write_transfer_report(config: dict, transfer: dict, root: Path, trunk: Paths
         "near it on images has recovered the answer format, not the tracking. " + invalid_sentence(summary),
         "",
         "Actions restated right: the share of actions that the answers write out correctly at their own step "
-        "(`Move i: x swap y`, the warm-up's answer format), i.e. how well the model reads the actions in context, "
-        "apart from tracking the ball through them.",
+        "(the `x swap y` that opens each step of the warm-up's answer format), i.e. how well the model reads the "
+        "actions in context, apart from tracking the ball through them.",
         "",
         f"Goal: held-out image accuracy at least {100 * GOAL_GAIN:.0f} points above plain text GRPO (p < {GOAL_P}) "
         f"with at most {100 * GOAL_TEXT_LOSS:.0f} points lost on text. "

@@ -173,3 +173,27 @@ def test_accuracy_figure_takes_bounds_that_miss_their_value_by_a_rounding_error(
     none = {"accuracy": 0.0, "accuracy_ci_lower": 4e-19, "accuracy_ci_upper": 0.0076}
     summary = {"before": {"text": perfect, "image": none}, "recipes": {"plain": {"text": perfect, "image": none}}}
     assert accuracy_figure(tmp_path / "accuracy.png", summary).stat().st_size > 0
+
+
+def test_transcription_rate_reads_the_action_of_each_step_in_every_demonstration_style():
+    from pipeline.transfer_report import transcription_rate
+    from sft_warmup.demonstrations import make_demonstration
+
+    row = {"example_id": "e", "initial_state": 1, "actions": ["1 swap 2", "2 swap 3", "1 swap 3"],
+           "states": [1, 2, 3, 1], "final_state": 1}
+    for style in ("transcribe-then-track", "update", "numbered-update"):
+        answer = make_demonstration(row, "shell", style)
+        assert transcription_rate([{"response": answer, "actions": row["actions"]}], "shell") == 1.0, style
+        wrong = answer.replace("2 swap 3", "1 swap 2", 1)  # the second step restates the wrong swap
+        assert transcription_rate([{"response": wrong, "actions": row["actions"]}], "shell") == 2 / 3, style
+    track = make_demonstration(row, "shell", "track")  # restates no action
+    assert transcription_rate([{"response": track, "actions": row["actions"]}], "shell") is None
+    chess_row = {"example_id": "c", "initial_state": "rnbqkbnr/pppppppp/8/8/8/8/PPPPPPPP/RNBQKBNR w KQkq - 0 1",
+                 "actions": ["e2e4", "e7e5"],
+                 "states": ["rnbqkbnr/pppppppp/8/8/8/8/PPPPPPPP/RNBQKBNR w KQkq - 0 1",
+                            "rnbqkbnr/pppppppp/8/8/4P3/8/PPPP1PPP/RNBQKBNR b KQkq - 0 1",
+                            "rnbqkbnr/pppp1ppp/8/4p3/4P3/8/PPPP1PPP/RNBQKBNR w KQkq - 0 2"]}
+    chess_row["final_state"] = chess_row["states"][-1]
+    for style in ("transcribe-then-track", "update"):
+        answer = make_demonstration(chess_row, "chess", style)
+        assert transcription_rate([{"response": answer, "actions": chess_row["actions"]}], "chess") == 1.0, style
