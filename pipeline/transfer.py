@@ -266,7 +266,6 @@ def run(config: dict, transfer: dict, root: Path, force: bool = False, log=None)
 
     log = log or tqdm.write
     root.mkdir(parents=True, exist_ok=True)
-    started = time.perf_counter()
     trunk_summary = demo.run(config, force=force, log=log)
     trunk = Paths.of(config)
     seconds = {f"trunk/{stage}": value for stage, value in trunk_summary["seconds"].items() if stage != "total"}
@@ -316,7 +315,7 @@ def run(config: dict, transfer: dict, root: Path, force: bool = False, log=None)
              lambda paths=paths, name=name: stages.evaluate(config, paths, finals[name], name))
         step(f"{name}/representations", _fingerprint(fingerprint, transfer["representations"]), previous,
              lambda name=name: represent(config, transfer, trunk, finals[name], root / "representations" / name))
-    seconds["total"] = round(time.perf_counter() - started, 1)
+    seconds["total"] = round(sum(seconds.values()), 1)  # skipped stages count with their recorded seconds, as in the demo
     summary = write_transfer_report(config, transfer, root, trunk, seconds)
     write_json(root / "summary.json", summary)
     return summary

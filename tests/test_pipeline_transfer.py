@@ -129,6 +129,9 @@ def test_rerun_skips_everything(transfer_run, tiny_gemma3_dir):
     again = run(trunk, transfer, root, log=messages.append)
     ran = [m for m in messages if m.endswith(": running") and "stage report" not in m]  # the trunk rewrites its report
     assert ran == [] and again["recipes"].keys() == summary["recipes"].keys()
+    # the total is the stages' recorded seconds, not the few seconds the skipping rerun took
+    stages = {key: value for key, value in summary["seconds"].items() if key not in ("total", "trunk/report")}
+    assert again["seconds"]["total"] >= sum(stages.values()) > 0
 
 
 def test_recipe_order_puts_a_recipe_after_the_one_it_starts_from():
