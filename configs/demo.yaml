@@ -31,8 +31,10 @@ sft:
   # position restated right before the new one. All demonstrations are ten swaps long (no length curriculum), so
   # every step reads its swap at the same distance back.
   demo_style: update
-  stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
-                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 200 by seed
+  stop_at_accuracy: 0.9    # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
+                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 200 by seed. At 80%
+                           # one run kept a systematic error (the start position restated wrong) that 100 GRPO
+                           # steps did not remove from the greedy answers (81% -> 83%)
   stop_check_every: 2      # checked every 5 steps it went from 75% to 99% between two checks, leaving GRPO
                            # too few wrong answers to show a significant gain
   stop_check_examples: 100
