@@ -73,7 +73,8 @@ sft:                       # the demo's text warm-up (configs/demo.yaml), checke
   report_to: []
   disable_tqdm: false
 
-grpo:                      # plain text GRPO, the demo's at a constant rate; every GRPO recipe starts from this section
+grpo:                      # plain text GRPO, the demo's at a constant rate and temperature 1.0; every GRPO recipe
+                           # starts from this section
   num_train_trajectories: 8000
   prompt_style: chain-of-thought
   dtype: float32
