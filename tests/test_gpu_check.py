@@ -34,6 +34,26 @@ def work(tmp_path_factory):
     return tmp_path_factory.mktemp("gpu-check-work")
 
 
+def _gpu_check():
+    import importlib.util
+
+    if "gpu_check" not in sys.modules:  # registered first: its dataclasses look their module up there
+        spec = importlib.util.spec_from_file_location("gpu_check", CHECK)
+        sys.modules["gpu_check"] = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(sys.modules["gpu_check"])
+    return sys.modules["gpu_check"]
+
+
+def test_extrapolation_scales_decoding_by_tokens_and_training_by_sequence_length():
+    extrapolate = _gpu_check().extrapolate
+    found = {"generation_seconds": 2.0, "train_step_seconds": 5.0, "completion_cap": 8, "max_completion_length": 512,
+             "prompt_tokens": 120}
+    # decoding 2 s x 512 / 8 tokens; the other 3 s x (120 + 512) / (120 + 8) positions
+    assert extrapolate(found) == pytest.approx(2.0 * 64 + 3.0 * 632 / 128)
+    assert extrapolate({**found, "completion_cap": 0}) is None
+    assert extrapolate({**found, "prompt_tokens": None}) is None
+
+
 def test_one_process_runs_every_phase(tmp_path, work):
     out = tmp_path / "check"
     records = _check(out, "--work", str(work))
@@ -54,8 +74,10 @@ def test_one_process_runs_every_phase(tmp_path, work):
         assert (details["dtype"], details["reference_dtype"], details["optimizer"]) == (
             "torch.float32", "torch.bfloat16", "Adafactor")
         assert details["completion_cap"] == 8 and details["max_completion_length"] == 512
-        assert 0 < step["generation_seconds"] < step["seconds"]
-        assert details["extrapolated_seconds"] > details["train_step_seconds"]
+        # the step is recorded split into generation and the rest, and extrapolated from those figures
+        assert isinstance(step["generation_seconds"], float) and isinstance(details["train_step_seconds"], float)
+        assert details["extrapolated_seconds"] == pytest.approx(
+            _gpu_check().extrapolate({**details, "generation_seconds": step["generation_seconds"]}))
     for phase in ("sft_lora", "sft_full"):
         assert records[phase]["weights_changed_fraction"] > 0.4, phase
     for phase in ("sft_lora", "sft_full", "grpo_full", "grpo_lora"):

@@ -55,7 +55,11 @@ def table_run(tmp_path_factory):
 
 
 def test_table_runs_every_setting_and_writes_its_outputs(table_run):
-    out, _, summary, _ = table_run
+    from pipeline.config import setting_key
+    from pipeline.demo import stages_of
+
+    out, paths, summary, _ = table_run
+    configs = {setting_key(config): config for config in map(load_config, paths)}
     for name in ("report.md", "table.png", "summary.json"):
         assert (out / name).stat().st_size > 0
     saved = json.loads((out / "summary.json").read_text())
@@ -75,7 +79,10 @@ def test_table_runs_every_setting_and_writes_its_outputs(table_run):
                 assert start["count"] == 4 and 0.0 < start["accuracy"] < 1.0 and start["changed_square_accuracy"] == 0
         assert 0.0 <= entry["grpo_vs_sft_p"] <= 1.0
         assert ("grpo_vs_sft_p_changed" in entry) == (domain == "chess")
-        assert entry["seconds"]["total"] > 0
+        stage_seconds = {k: v for k, v in entry["seconds"].items() if k != "total"}
+        assert set(stage_seconds) == set(stages_of(configs[key])) and all(
+            isinstance(v, float) for v in stage_seconds.values())
+        assert entry["seconds"]["total"] == pytest.approx(sum(stage_seconds.values()), abs=0.1)
         setting_dir = out / key
         report = (setting_dir / "report.md").read_text()
         assert f"({key})" in report and f"trained on {trained} actions" in report

@@ -129,9 +129,11 @@ def test_rerun_skips_everything(transfer_run, tiny_gemma3_dir):
     again = run(trunk, transfer, root, log=messages.append)
     ran = [m for m in messages if m.endswith(": running") and "stage report" not in m]  # the trunk rewrites its report
     assert ran == [] and again["recipes"].keys() == summary["recipes"].keys()
-    # the total is the stages' recorded seconds, not the few seconds the skipping rerun took
+    # skipped stages keep their recorded seconds, and the total is their sum, not the skipping rerun's own time
     stages = {key: value for key, value in summary["seconds"].items() if key not in ("total", "trunk/report")}
-    assert again["seconds"]["total"] >= sum(stages.values()) > 0
+    assert {key: again["seconds"][key] for key in stages} == stages
+    assert again["seconds"]["total"] == pytest.approx(
+        sum(value for key, value in again["seconds"].items() if key != "total"), abs=0.1)
 
 
 def test_recipe_order_puts_a_recipe_after_the_one_it_starts_from():
