@@ -32,9 +32,8 @@ sft:
   # every step reads its swap at the same distance back.
   demo_style: update
   stop_at_accuracy: 0.9    # greedy validation accuracy at which the warm-up hands over to GRPO: it climbs from
-                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 200 by seed. At 80%
-                           # one run kept a systematic error (the start position restated wrong) that 100 GRPO
-                           # steps did not remove from the greedy answers (81% -> 83%)
+                           # chance to 100% within 10-20 steps, somewhere between steps 50 and 200 by seed (seed 0
+                           # with GRPO sampling at 1.0: from 80%, 81% -> 83% after GRPO; from 90%, 89% -> 93%)
   stop_check_every: 2      # checked every 5 steps it went from 75% to 99% between two checks, leaving GRPO
                            # too few wrong answers to show a significant gain
   stop_check_examples: 100
@@ -71,8 +70,8 @@ grpo:
   beta: 0.0                # no reference model: saves a forward pass per step
   loss_type: dapo
   scale_rewards: group
-  temperature: 0.7        # at 1.0 seed 0 kept one systematic slip (36 test answers) through all 100 steps, 89% -> 93%;
-                           # at 0.7 the group's samples stay near the greedy answer GRPO is to correct: 89% -> 100%
+  temperature: 0.7          # at 1.0 seed 0 kept one systematic slip (36 test answers) through all 100 steps, 89% ->
+                           # 93%; at 0.7 the group's samples stay near the greedy answer GRPO is to correct: 89% -> 100%
   top_p: 1.0
   top_k: 0
   max_completion_length: 64

@@ -66,7 +66,7 @@ grpo:
   beta: 0.0
   loss_type: dapo
   scale_rewards: group
-  temperature: 0.7        # as the shell recipe; at 1.0 GRPO mostly cut invalid answers: changed squares 74% -> 77%,
+  temperature: 0.7          # as the shell recipe; at 1.0 GRPO mostly cut invalid answers: changed squares 74% -> 77%,
                            # p = 0.29 (0.7: 74% -> 81%, p = 7e-6)
   top_p: 1.0
   top_k: 0

@@ -51,7 +51,6 @@ def paired_test(domain: str, before: dict, after: dict) -> dict:
                                           {k: v.get("accuracy") or 0.0 for k, v in after.items()}))
 
 
-# The step lines of the warm-up's `transcribe-then-track` answers (sft_warmup.demonstrations): each restates its action.
 # A step's action at the start of its line, in every demonstration style: `Move i: x swap y, ...` (transcribe),
 # `x swap y: ball a -> b` (update), `Move i: image i: green shells are x and y, so x swap y ...` (numbered-update);
 # chess `MOVE_i: e2e4, ...` (transcribe) and `e2e4 P: ...` (update). The k-th such line is step k.

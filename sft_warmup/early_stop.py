@@ -84,10 +84,6 @@ class AccuracyStop(TrainerCallback):
                    threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
                    max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir, task="perception")
 
-    def accuracy(self, model) -> float:
-        """The stop metric of `model` on the check's prompts."""
-        return self.measure(model)[self.metric]
-
     def measure(self, model) -> dict:
         """The check's metrics: {"accuracy": ...} (chess: and "changed_square_accuracy")."""
         from inference.validation import decode_and_score
