@@ -6,4 +6,7 @@ MODALITIES = ("text", "image", "mixed")
 TINY_FAMILIES = ("gemma3", "qwen2_5_vl", "qwen3_vl", "smolvlm")
 TINY_SIZES = ("test", "demo")
 
-__all__ = ["DOMAINS", "MODALITIES", "TINY_FAMILIES", "TINY_SIZES"]
+__all__ = ["DOMAINS", "MODALITIES", "TINY_FAMILIES", "TINY_SIZES", "TRAINABLE"]
+
+# What a training stage updates: every weight, the vision tower and projector only, or everything else.
+TRAINABLE = ("all", "vision", "language")

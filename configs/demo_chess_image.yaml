@@ -1,6 +1,6 @@
-# `make demo`: the whole pipeline on the CPU with a random-weight tiny Gemma 3 VLM, text actions trained,
-# image actions held out. Stage sections are passed to sft_warmup/train.py and grpo/train.py as their YAML
-# (the pipeline fills in paths, domain, modality, num_actions, image_size and seed).
+# Table 6.9's chess setting trained on image actions: the chess text recipe (configs/demo_chess_text.yaml) on move
+# images, with the shell image recipe's perception warm-up (configs/demo_shell_image.yaml); text actions held out.
+# Not yet run at full size: its settings are the two measured recipes', not tuned on chess images.
 output_dir: runs/demo_chess_image
 seed: 0
 num_threads: 2
@@ -8,40 +8,66 @@ domain: chess
 trained_modality: image
 
 data:
-  train: 8000
-  validation: 200
-  test: 500
+  train: 20000
+  validation: 400
+  test: 2000               # 500 distinct three-move openings need about 1,300 test games
   num_actions: 3
-  image_size: 112          # the tiny model's processor works at 112 px
+  trajectory_actions: 10   # games of ten moves, cut to their first three (there are too few distinct three-move games)
+  image_size: 112
 
 model:
   family: gemma3
   size: demo
+  image_tokens: 64         # 8 x 8 patches of a 112 px board, one token each: a token per square (at the default 16,
+                           # four squares share one)
 
 evaluation:
-  limit: 500               # test examples per modality (official selection rule)
+  limit: 500
   modalities: [text, image]
   batch_size: 100
-  max_new_tokens: 128      # a ten-swap trace is ~106 tokens; a random model never stops on its own
+  max_new_tokens: 200      # a three-move `update` trace with its FEN is at most 168 tokens; a model that does not
+                           # stop writes to the budget, so the budget is most of the cost of an untrained stage
   samples_per_stage: 3
 
-sft:
-  num_demonstrations: 6000 # enough to learn the task in 3 epochs; the accuracy stop below ends it earlier
-  demo_style: transcribe-then-track  # each swap restated, then the new ball position (the default style)
-  min_num_actions: 1       # lengths 1-10: the one-swap update first, then chains of it
-  stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO; with seed 0
-                           # it sits near chance (~33%) from step 70 to 400, then climbs; it stops at step 510 (86%)
-  stop_check_every: 10
-  stop_check_examples: 100
-  stop_check_max_new_tokens: 128
+perception:                # first, the benchmark's perception question: one move image -> `e2e4`
+  num_demonstrations: 6000
+  stop_at_accuracy: 0.9    # of 32 distinct move images of the validation split
+  stop_check_every: 20
+  stop_after_checks: 3
+  stop_check_examples: 32
+  stop_check_max_new_tokens: 8
   dtype: float32
-  attn_implementation: sdpa  # ~1.3x faster than eager on CPU; text sequences stay inside the 512-token window
-  num_train_epochs: 3
+  attn_implementation: sdpa
+  num_train_epochs: 2
+  learning_rate: 1.0e-3    # the rate at which the shell recipe's random vision tower learns
+  lr_scheduler_type: constant
+  warmup_steps: 0
+  per_device_train_batch_size: 16
+  logging_steps: 10
+  bf16: false
+  use_cpu: true
+  report_to: []
+  disable_tqdm: false
+
+sft:
+  num_demonstrations: 2500
+  # `e2e4 P: 2 PPPPPPPP -> PPPP1PPP, 4 8 -> 4P3` per move, as the text recipe: each move restated from its image,
+  # then the ranks it changes, old then new
+  demo_style: update
+  trainable: language      # keeps what the perception warm-up taught the vision tower (see the shell image recipe)
+  stop_at_accuracy: 0.7
+  stop_metric: changed_square_accuracy  # a model that copies the initial board scores 91% per square here
+  stop_check_every: 20
+  stop_check_examples: 100
+  stop_check_max_new_tokens: 200
+  dtype: float32
+  attn_implementation: sdpa
+  max_steps: 600
   learning_rate: 3.0e-3
   lr_scheduler_type: linear
   warmup_steps: 20
   per_device_train_batch_size: 32
-  max_length: 512
+  max_length: 768          # three 71-token image actions, the starting FEN and a 168-token trace
   logging_steps: 10
   bf16: false
   use_cpu: true
@@ -49,25 +75,25 @@ sft:
   disable_tqdm: false
 
 grpo:
-  num_train_trajectories: 8000
+  num_train_trajectories: 2800   # of the 2,858 distinct three-move openings in the 20,000 training games
   prompt_style: chain-of-thought
   dtype: float32
   attn_implementation: sdpa
   optim: adafactor
-  learning_rate: 5.0e-5    # Adafactor's first updates move every weight by about +-lr: 5e-4 wrecks the warm-up in one step
+  learning_rate: 5.0e-5
   lr_scheduler_type: constant
   warmup_steps: 0
-  per_device_train_batch_size: 32    # 4 prompts x 8 completions per step
+  per_device_train_batch_size: 32
   gradient_accumulation_steps: 1
   num_generations: 8
-  max_steps: 60
-  beta: 0.0                # no reference model: saves a forward pass per step
+  max_steps: 40
+  beta: 0.0
   loss_type: dapo
   scale_rewards: group
-  temperature: 1.0
+  temperature: 0.7          # as the text recipes
   top_p: 1.0
   top_k: 0
-  max_completion_length: 128
+  max_completion_length: 200
   mask_truncated_completions: false
   max_grad_norm: 1.0
   bf16: false
@@ -78,8 +104,8 @@ grpo:
   num_samples_to_save: 2
   cross_modal_eval: true
   eval_every_steps: 20
-  eval_num_examples: 64
+  eval_num_examples: 32
   eval_modalities: [text, image]
-  eval_max_new_tokens: 128
-  eval_batch_size: 64
+  eval_max_new_tokens: 200
+  eval_batch_size: 32
   cross_modal_eval_on_start: true

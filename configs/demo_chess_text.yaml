@@ -22,7 +22,8 @@ evaluation:
   limit: 500
   modalities: [text, image]
   batch_size: 100
-  max_new_tokens: 256
+  max_new_tokens: 200      # a three-move `update` trace with its FEN is at most 168 tokens; a model that does not
+                           # stop writes to the budget, so the budget is most of the cost of an untrained stage
   samples_per_stage: 3
 
 sft:
@@ -33,9 +34,10 @@ sft:
   demo_style: update
   stop_at_accuracy: 0.7
   stop_metric: changed_square_accuracy  # a model that copies the initial board scores 91% per square here
-  stop_check_every: 10
+  stop_check_every: 50       # a check decodes 100 boards (about 5 s); at seed 0 changed squares reach 0.74 at step 250
+                             # (0.68 at 200), where checks every 10 steps also stopped, with the same weights
   stop_check_examples: 100
-  stop_check_max_new_tokens: 256
+  stop_check_max_new_tokens: 200
   dtype: float32
   attn_implementation: sdpa
   max_steps: 400
@@ -70,7 +72,7 @@ grpo:
                            # p = 0.29 (0.7: 74% -> 81%, p = 7e-6)
   top_p: 1.0
   top_k: 0
-  max_completion_length: 256
+  max_completion_length: 200
   mask_truncated_completions: false
   max_grad_norm: 1.0
   bf16: false
@@ -83,6 +85,6 @@ grpo:
   eval_every_steps: 20
   eval_num_examples: 32
   eval_modalities: [text, image]
-  eval_max_new_tokens: 256
+  eval_max_new_tokens: 200
   eval_batch_size: 32
   cross_modal_eval_on_start: true

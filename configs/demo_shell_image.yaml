@@ -16,8 +16,11 @@ data:
 model:
   family: gemma3
   size: demo
-  image_tokens: 4          # a swap image is three labels: 2 x 2 tokens read them, and an image action is then
-                           # 11 prompt tokens, as many as one step of the demonstration below
+  image_tokens: 16         # 4 x 4 tokens: each shell's label lies in its own columns. At 4 (2 x 2) the middle label
+                           # straddles the two columns and a tracking warm-up read only `1 swap 3` apart from the other
+                           # two swaps in context (67% of the actions restated right, steps 100-160); at 1 token
+                           # (112 px) or 9 (84 px) the perception warm-up stayed at one image in three for 320 and 730
+                           # steps
 
 evaluation:
   limit: 500               # test examples per modality (official selection rule)
@@ -30,6 +33,8 @@ perception:                # first, the benchmark's perception question: one swa
   num_demonstrations: 4800
   stop_at_accuracy: 1.0    # on the three swap images of the validation split
   stop_check_every: 10
+  stop_after_checks: 5     # five perfect checks in a row: stopped at the first, the model had only just told the
+                           # images apart (4 image tokens: loss 0.32, against 0.10 fifty steps later)
   stop_check_examples: 3
   stop_check_max_new_tokens: 8
   dtype: float32
@@ -47,22 +52,28 @@ perception:                # first, the benchmark's perception question: one swa
 
 sft:
   num_demonstrations: 6000
-  # `Move 3: image 3: green shells are 1 and 2, so 1 swap 2 with ball 1 -> 2` per swap image: eleven tokens, as
-  # many as an image action of the prompt, so every step reads its image at the same distance back; the swap
-  # (with the old position) is one token and the new position the next.
+  # `Move 3: image 3: green shells are 1 and 2, so 1 swap 2 with ball 1 -> 2` per swap image: each step reads its
+  # image (the two green shells) before the swap and the ball's move. At 16 image tokens an image action is 23
+  # tokens and a step 11, so each step reads its image at another distance back: the warm-up learns to read the
+  # positions one after another (seed 0: the first four restated right at step 240, the rest at chance).
+  # `numbered-update-restated` steps are 23 tokens, one distance for every step, but twice the tokens to generate.
   demo_style: numbered-update
+  trainable: language      # the vision tower keeps what the perception warm-up taught it. From a perception warm-up
+                           # stopped at its first perfect check (4 image tokens), training every weight at this rate
+                           # restated every action as the same swap through step 140; the language side alone read
+                           # 67% of them at step 100
   stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO
-  stop_check_every: 4
+  stop_check_every: 20
   stop_check_examples: 100
   stop_check_max_new_tokens: 160  # a ten-swap trace is 115 tokens
   dtype: float32
-  attn_implementation: sdpa  # ~1.3x faster than eager on CPU; text sequences stay inside the 512-token window
+  attn_implementation: sdpa  # ~1.3x faster than eager on CPU; sequences stay inside the 512-token window
   max_steps: 400           # a cap: the stop above comes first (linear decay over these steps)
   learning_rate: 3.0e-3
-  lr_scheduler_type: linear
+  lr_scheduler_type: linear  # at a constant 3e-3 the reading fell back to `1 swap 3` against the rest (67%) by step 220
   warmup_steps: 20
   per_device_train_batch_size: 32
-  max_length: 512
+  max_length: 640          # a ten-image prompt is 257 tokens, its trace 115
   logging_steps: 10
   bf16: false
   use_cpu: true
@@ -75,8 +86,9 @@ grpo:
   dtype: float32
   attn_implementation: sdpa
   optim: adafactor
-  learning_rate: 1.0e-4    # with a 10-step warm-up, as the text recipe: Adafactor's first updates move every weight by about +-lr
-  lr_scheduler_type: constant_with_warmup
+  learning_rate: 1.0e-4    # with a 10-step warm-up and a cosine decay, as the text recipe (a constant 1e-4 broke a
+                           # text seed that had reached 100%: Adafactor's steps do not shrink as the groups come right)
+  lr_scheduler_type: cosine
   warmup_steps: 10
   per_device_train_batch_size: 32    # 4 prompts x 8 completions per step
   gradient_accumulation_steps: 1
@@ -85,7 +97,7 @@ grpo:
   beta: 0.0                # no reference model: saves a forward pass per step
   loss_type: dapo
   scale_rewards: group
-  temperature: 1.0
+  temperature: 0.7         # as the text recipe: at 1.0 one systematic slip of the warm-up survived GRPO there
   top_p: 1.0
   top_k: 0
   max_completion_length: 160

@@ -1,9 +1,9 @@
 """Greedy decoding of a fixed validation subset and its benchmark score, for the checks made during training.
 
-The SFT warm-up's stop check and the GRPO cross-modal callback both score a model this way. `decode_and_score`
-is the model-side part (any model, any process); `decode_during_training` runs it inside a trainer, on the main
-process only, or on every process when the weights are sharded (ZeRO-3, FSDP), since then all of them must take
-part in each forward pass.
+The SFT warm-up's stop check and the GRPO cross-modal callback both score greedy answers with `score_responses`.
+`decode_and_score` is the model-side part (any model, any process); `decode_during_training` runs it inside a
+trainer, on the main process only, or on every process when the weights are sharded (ZeRO-3, FSDP), since then
+all of them must take part in each forward pass.
 """
 
 from __future__ import annotations

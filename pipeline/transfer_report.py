@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import json
 import os
-import re
 from pathlib import Path
 
 from pipeline.report import interval_errors
 from pipeline.stages import Paths, example_scores, sample_responses
 from pipeline.stats import mcnemar_exact, paired_outcomes, paired_scores, paired_wilcoxon
+from rewards.transcription import transcription_rate
 
 PLAIN = "plain"
 GOAL_GAIN = 0.20  # held-out image accuracy above plain text GRPO
@@ -49,26 +49,6 @@ def paired_test(domain: str, before: dict, after: dict) -> dict:
         return {**test, "test": "McNemar exact (two-sided), paired by example"}
     return paired_wilcoxon(*paired_scores({k: v.get("accuracy") or 0.0 for k, v in before.items()},
                                           {k: v.get("accuracy") or 0.0 for k, v in after.items()}))
-
-
-# A step's action at the start of its line, in every demonstration style: `Move i: x swap y, ...` (transcribe),
-# `x swap y: ball a -> b` (update), `Move i: image i: green shells are x and y, so x swap y ...` (numbered-update);
-# chess `MOVE_i: e2e4, ...` (transcribe) and `e2e4 P: ...` (update). The k-th such line is step k.
-_STEP = {"shell": re.compile(r"^(?:Move \d+: )?(?:image \d+: [^\n]*?so )?([1-3] swap [1-3])\b", re.MULTILINE),
-         "chess": re.compile(r"^(?:MOVE_\d+: )?([a-h][1-8][a-h][1-8][qrbn]?)\b", re.MULTILINE)}
-
-
-def transcription_rate(records: list[dict], domain: str) -> float | None:
-    """Share of actions the answers restate correctly at their own step: how well the model reads the actions in
-    context, apart from tracking the state through them. None when no answer restates any."""
-    correct = total = restated = 0
-    for record in records:
-        steps = dict(enumerate(_STEP[domain].findall(record.get("response") or ""), start=1))
-        restated += bool(steps)
-        for i, action in enumerate(record.get("actions") or [], start=1):
-            total += 1
-            correct += steps.get(i) == action
-    return correct / total if total and restated else None
 
 
 def _layers(root: Path, name: str) -> list[dict] | None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from common.cli import UsageError
-from common.constants import DOMAINS, MODALITIES
+from common.constants import DOMAINS, MODALITIES, TRAINABLE
 from data_gen.mixing import MIX_UNITS
 from sft_warmup.demonstrations import DEFAULT_DEMO_STYLE, DEMO_STYLES
 from training.args import TrainingScriptArguments
@@ -34,8 +34,9 @@ class ScriptArguments(TrainingScriptArguments):
     self_text_max_new_tokens: int = field(default=256, metadata={"help": "decoding budget of the self_text answers"})
     self_text_batch_size: int = field(default=32, metadata={"help": "decoding batch size of the self_text answers"})
     trainable: str = field(default="all", metadata={
-        "help": "all, or vision: train only the vision tower and projector (prompts without images then behave "
-                "exactly as before; full weights, not with use_peft)"})
+        "help": "all; vision: train only the vision tower and projector (prompts without images then behave "
+                "exactly as before); language: everything else (keeps what a perception warm-up taught the vision "
+                "tower). Full weights, not with use_peft"})
     num_actions: int = field(default=10, metadata={"help": "actions per demonstration (rows are truncated)"})
     num_demonstrations: int = field(default=1000, metadata={"help": "unique training prefixes to demonstrate"})
     # One default for every modality: writing each action out before its new state is the same habit on text
@@ -54,6 +55,9 @@ class ScriptArguments(TrainingScriptArguments):
                                               "changed_square_accuracy (the squares the moves changed)"})
     stop_check_every: int = field(default=20, metadata={"help": "steps between stop_at_accuracy checks"})
     stop_check_examples: int = field(default=100, metadata={"help": "validation examples decoded per check"})
+    stop_after_checks: int = field(default=1, metadata={
+        "help": "consecutive checks at or above stop_at_accuracy before the warm-up stops (a perception warm-up "
+                "that stops at the first perfect check may only just tell its images apart)"})
     stop_check_max_new_tokens: int = field(default=256, metadata={"help": "generation budget per check example"})
 
     def validate(self) -> None:
@@ -76,8 +80,8 @@ class ScriptArguments(TrainingScriptArguments):
             raise UsageError("targets self_text is a tracking stage; the perception task has its own targets")
         if self.targets == "self_text" and self.modality == "text":
             raise UsageError("targets self_text distils text answers into image prompts: set modality image or mixed")
-        if self.trainable not in ("all", "vision"):
-            raise UsageError(f"trainable must be all or vision, got {self.trainable!r}")
+        if self.trainable not in TRAINABLE:
+            raise UsageError(f"trainable must be one of {', '.join(TRAINABLE)}, got {self.trainable!r}")
         if self.self_text_max_new_tokens < 1 or self.self_text_batch_size < 1:
             raise UsageError("self_text_max_new_tokens and self_text_batch_size must be >= 1")
         if self.demo_style not in DEMO_STYLES:
@@ -96,8 +100,8 @@ class ScriptArguments(TrainingScriptArguments):
                                                     (self.domain != "chess" or self.task != "tracking")):
             raise UsageError(f"stop_metric must be accuracy (or changed_square_accuracy for chess tracking), "
                              f"got {self.stop_metric!r}")
-        if self.stop_check_every < 1 or self.stop_check_examples < 1:
-            raise UsageError("stop_check_every and stop_check_examples must be >= 1")
+        if self.stop_check_every < 1 or self.stop_check_examples < 1 or self.stop_after_checks < 1:
+            raise UsageError("stop_check_every, stop_check_examples and stop_after_checks must be >= 1")
 
     def default_generate_counts(self) -> list[int]:
         """10% more training rows than demonstrations (repeated prefixes are skipped), 50 validation and test."""

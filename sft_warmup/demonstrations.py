@@ -9,13 +9,16 @@ Formats, one line per step, joined with "\\n" (the reward parsers and tokenizer 
 - shell `update`:                 `Start: ball under shell {s0}`, `{action}: ball {s_(i-1)} -> {s_i}`, ...
 - shell `numbered-update`:        `Start: ball under shell {s0}`,
                                   `Move {i}: image {i}: green shells are {x} and {y}, so {x} swap {y} with ball {s_(i-1)} -> {s_i}`
+- shell `numbered-update-brief`:  as `numbered-update` without `green shells are`: `Move {i}: image {i}: {x} and {y}, so ...`
+- shell `numbered-update-restated`: `Move {i}: ball under shell {s_(i-1)}; image {i}: green shells are ... -> {s_i}, ball under shell {s_i}`
 - `final-only`:                   no steps.
 Every answer ends with the line `FINAL ANSWER: {final_state}` (chess: the full FEN).
 """
 
 from __future__ import annotations
 
-DEMO_STYLES = ("track", "transcribe-then-track", "update", "numbered-update", "final-only")
+DEMO_STYLES = ("track", "transcribe-then-track", "update", "numbered-update", "numbered-update-brief",
+               "numbered-update-restated", "final-only")
 DEFAULT_DEMO_STYLE = "transcribe-then-track"
 REWARD_FOR_DOMAIN = {"chess": "chess_per_square", "shell": "shell_binary"}
 
@@ -25,7 +28,8 @@ class DemonstrationError(ValueError):
 
 
 # Styles written for one domain only; the others write both.
-STYLE_DOMAINS = {"numbered-update": ("shell",)}
+STYLE_DOMAINS = {"numbered-update": ("shell",), "numbered-update-brief": ("shell",),
+                 "numbered-update-restated": ("shell",)}
 
 
 def _steps(row: dict, domain: str, style: str) -> list[str]:
@@ -33,7 +37,7 @@ def _steps(row: dict, domain: str, style: str) -> list[str]:
     if style == "final-only":
         return []
     transcribe = style == "transcribe-then-track"
-    if domain == "shell" and style in ("update", "numbered-update"):
+    if domain == "shell" and (style == "update" or style.startswith("numbered-update")):
         # Each step restates the position it updates: the new position is then predicted right after the old one,
         # where a small model has it at hand. Elsewhere the old position and the swap each say nothing about the
         # new one on their own (only together), and such a model sits at chance for hundreds of steps. A
@@ -42,11 +46,19 @@ def _steps(row: dict, domain: str, style: str) -> list[str]:
         if style == "update":
             return [f"Start: ball under shell {states[0]}"] + [
                 f"{action}: ball {states[i - 1]} -> {states[i]}" for i, action in enumerate(actions, start=1)]
-        # An image step reads its image (`green shells are 1 and 2`) and is as many tiny-model tokens as a 4-token
-        # image action of the prompt (11), so each step reads its image at the same distance back.
-        return [f"Start: ball under shell {states[0]}"] + [
-            f"Move {i}: image {i}: green shells are {action.replace(' swap ', ' and ')}, so {action} with ball "
-            f"{states[i - 1]} -> {states[i]}" for i, action in enumerate(actions, start=1)]
+        # An image step reads its image (`green shells are 1 and 2`) and is as many tiny-model tokens as an image
+        # action of the prompt (11 with 4 image tokens; the brief step 8, with one; the restated step 23, with
+        # 16), so each step reads its image at the same distance back and one attention offset serves every
+        # step: where the lengths differ, a model learns to read the actions one position after another, far
+        # more slowly.
+        reading = "" if style == "numbered-update-brief" else "green shells are "
+        steps = []
+        for i, action in enumerate(actions, start=1):
+            before = f"ball under shell {states[i - 1]}; " if style == "numbered-update-restated" else ""
+            after = f", ball under shell {states[i]}" if style == "numbered-update-restated" else ""
+            steps.append(f"Move {i}: {before}image {i}: {reading}{action.replace(' swap ', ' and ')}, so {action} "
+                         f"with ball {states[i - 1]} -> {states[i]}{after}")
+        return [f"Start: ball under shell {states[0]}"] + steps
     if style == "update":
         return [_chess_update(action, str(states[i - 1]), str(states[i])) for i, action in enumerate(actions, start=1)]
     if domain == "shell":

@@ -18,17 +18,22 @@ LOG_FILE = "warmup_checks.jsonl"
 
 
 class AccuracyStop(TrainerCallback):
-    """Every `every` steps, decode `prompts` greedily; stop training once `metric` >= `threshold`.
+    """Every `every` steps, decode `prompts` greedily; stop training once `metric` >= `threshold` at `after`
+    consecutive checks.
 
     `metric` is a key of the benchmark's summary (`accuracy`; for chess also `changed_square_accuracy`, which
     a model copying the initial board cannot raise). Each check's line holds accuracy and, for chess, the
-    changed-square accuracy too.
+    changed-square accuracy too; a tracking check given each prompt's `actions` also logs how many of them the
+    answers restate right, overall and by position (`transcribed_actions`, `transcribed_by_position`): a warm-up
+    on image actions sits at chance until it reads them in context, and this shows which it reads.
     """
 
     def __init__(self, prompts: list[dict], targets: list, domain: str, processor, *, threshold: float,
-                 every: int, max_new_tokens: int, output_dir: str, task: str = "tracking", metric: str = "accuracy"):
+                 every: int, max_new_tokens: int, output_dir: str, task: str = "tracking", metric: str = "accuracy",
+                 after: int = 1, actions: list[list[str]] | None = None):
         self.prompts, self.targets, self.domain, self.processor = prompts, targets, domain, processor
-        self.task, self.metric = task, metric
+        self.actions = actions
+        self.task, self.metric, self.after = task, metric, after
         self.threshold, self.every, self.max_new_tokens = threshold, every, max_new_tokens
         self.path = os.path.join(output_dir, LOG_FILE)
         self.stopped_at: int | None = None
@@ -61,7 +66,8 @@ class AccuracyStop(TrainerCallback):
         return cls(prompts, [(row["final_state"], row["initial_state"]) for row in selected], script_args.domain,
                    processor, threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
                    max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir,
-                   metric=script_args.stop_metric)
+                   metric=script_args.stop_metric, after=script_args.stop_after_checks,
+                   actions=[list(row["actions"]) for row in selected])
 
     @classmethod
     def for_perception(cls, script_args, rows, processor, output_dir: str) -> AccuracyStop:
@@ -82,35 +88,53 @@ class AccuracyStop(TrainerCallback):
         count = script_args.stop_check_examples
         return cls(prompts[:count], targets[:count], script_args.domain, processor,
                    threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
-                   max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir, task="perception")
+                   max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir, task="perception",
+                   after=script_args.stop_after_checks)
 
     def measure(self, model) -> dict:
-        """The check's metrics: {"accuracy": ...} (chess: and "changed_square_accuracy")."""
-        from inference.validation import decode_and_score
+        """The check's metrics: {"accuracy": ...} (chess: and "changed_square_accuracy"; with actions, the
+        transcription figures)."""
+        from inference.generate import generate_responses
+        from inference.validation import score_responses
+        from rewards.transcription import transcription_by_position, transcription_rate
 
+        responses = generate_responses(model, self.processor, self.prompts, max_new_tokens=self.max_new_tokens,
+                                       batch_size=max(1, min(len(self.prompts), 128)), progress=False)
         if self.task == "perception":
-            from inference.generate import generate_responses
-
             # the demonstrations answer with the action's text and nothing else: so must the model
-            responses = generate_responses(model, self.processor, self.prompts, max_new_tokens=self.max_new_tokens,
-                                           batch_size=max(1, min(len(self.prompts), 128)), progress=False)
             hits = [response.strip() == target for response, target in zip(responses, self.targets)]
             return {"accuracy": sum(hits) / len(hits) if hits else 0.0}
-        summary = decode_and_score(model, self.processor, self.domain, self.prompts, self.targets,
-                                   max_new_tokens=self.max_new_tokens, batch_size=max(1, min(len(self.prompts), 128)),
-                                   chunk_size=len(self.prompts))
+        summary = score_responses(self.domain, responses, self.targets)
         keys = ("accuracy", "changed_square_accuracy") if self.domain == "chess" else ("accuracy",)
-        return {key: summary.get(key) or 0.0 for key in keys}
+        metrics = {key: summary.get(key) or 0.0 for key in keys}
+        if self.actions is not None:
+            records = [{"response": r, "actions": a} for r, a in zip(responses, self.actions)]
+            metrics["transcribed_actions"] = transcription_rate(records, self.domain)
+            metrics["transcribed_by_position"] = [None if v is None else round(v, 4)
+                                                  for v in transcription_by_position(records, self.domain)]
+        return metrics
 
     def _record(self, step: int, metrics: dict) -> bool:
         """Main process: log the check and say whether to stop."""
         with open(self.path, "a") as handle:
             handle.write(json.dumps({"step": step, **metrics, "count": len(self.prompts)}) + "\n")
-        if metrics[self.metric] < self.threshold:
+        if self._streak() < self.after:
             return False
-        logger.warning("warm-up stopped at step %d: validation %s %.3f >= %.3f", step, self.metric,
-                       metrics[self.metric], self.threshold)
+        logger.warning("warm-up stopped at step %d: validation %s %.3f >= %.3f (%d check(s) in a row)", step,
+                       self.metric, metrics[self.metric], self.threshold, self.after)
         return True
+
+    def _streak(self) -> int:
+        """Checks at or above the threshold at the end of the log: read back from the file, so that a resumed
+        run counts the checks made before its checkpoint."""
+        with open(self.path) as handle:
+            values = [json.loads(line).get(self.metric) or 0.0 for line in handle if line.strip()]
+        streak = 0
+        for value in reversed(values):
+            if value < self.threshold:
+                break
+            streak += 1
+        return streak
 
     def on_step_end(self, args, state, control, **kwargs):
         from inference.validation import decode_during_training

@@ -146,20 +146,22 @@ def test_sft_trains_on_batches_mixed_per_trajectory(tiny_gemma3_dir, shell_datas
 
 
 @pytest.mark.slow
-def test_vision_only_training_leaves_every_language_model_weight_as_it_was(tiny_gemma3_dir, shell_dataset_dir,
-                                                                          tmp_path):
+@pytest.mark.parametrize("trainable", ["vision", "language"])
+def test_training_one_side_leaves_every_weight_of_the_other_as_it_was(trainable, tiny_gemma3_dir, shell_dataset_dir,
+                                                                      tmp_path):
     from safetensors.torch import load_file
 
     from models.trainable import is_vision_parameter
 
-    out = tmp_path / "vision"
-    assert main(_sft_argv(tiny_gemma3_dir, shell_dataset_dir, out, "--modality", "image", "--trainable", "vision",
+    out = tmp_path / trainable
+    assert main(_sft_argv(tiny_gemma3_dir, shell_dataset_dir, out, "--modality", "image", "--trainable", trainable,
                           "--learning_rate", "1e-2")) == 0
     before, after = load_file(tiny_gemma3_dir / "model.safetensors"), load_file(out / "model.safetensors")
     assert before.keys() == after.keys()
-    vision = [k for k in before if is_vision_parameter(k)]
-    assert vision and any(not (before[k] == after[k]).all() for k in vision)
-    assert all((before[k] == after[k]).all() for k in before if not is_vision_parameter(k))
+    trained = [k for k in before if is_vision_parameter(k) == (trainable == "vision")]
+    kept = [k for k in before if k not in trained]
+    assert trained and kept and any(not (before[k] == after[k]).all() for k in trained)
+    assert all((before[k] == after[k]).all() for k in kept)
 
 
 def test_trainable_vision_does_not_combine_with_lora(tiny_gemma3_dir, shell_dataset_dir, tmp_path, capsys):
@@ -167,3 +169,11 @@ def test_trainable_vision_does_not_combine_with_lora(tiny_gemma3_dir, shell_data
                           "--trainable", "vision", "--use_peft", "true"))
     errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
     assert code == 2 and len(errors) == 1 and "use_peft" in errors[0]
+
+
+def test_unknown_trainable_side_is_a_one_line_error_before_anything_is_written(tiny_gemma3_dir, shell_dataset_dir,
+                                                                                tmp_path, capsys):
+    out = tmp_path / "x"
+    code = main(_sft_argv(tiny_gemma3_dir, shell_dataset_dir, out, "--trainable", "text"))
+    errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
+    assert code == 2 and len(errors) == 1 and "language" in errors[0] and not out.exists()

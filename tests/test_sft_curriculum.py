@@ -37,6 +37,7 @@ def test_curriculum_demonstrations_end_at_their_own_length_and_score_one(shell_d
 @pytest.mark.parametrize("field, value, message", [
     ("min_num_actions", 0, "min_num_actions"), ("min_num_actions", 11, "min_num_actions"),
     ("stop_at_accuracy", 1.5, "stop_at_accuracy"), ("stop_check_every", 0, "stop_check_every"),
+    ("stop_after_checks", 0, "stop_after_checks"),
 ])
 def test_bad_curriculum_or_stop_settings_name_the_field(field, value, message):
     args = ScriptArguments(dataset_path="data/x", num_actions=10, **{field: value})
@@ -44,12 +45,13 @@ def test_bad_curriculum_or_stop_settings_name_the_field(field, value, message):
         args.validate()
 
 
-def _stop(shell_dataset_dir, tmp_path, threshold, processor=None, model=None):
+def _stop(shell_dataset_dir, tmp_path, threshold, processor=None, model=None, after=1):
     """The stop callback bound to a one-process trainer holding `model`."""
     from accelerate import Accelerator
 
     args = ScriptArguments(dataset_path=str(shell_dataset_dir), num_actions=10, stop_at_accuracy=threshold,
-                           stop_check_every=5, stop_check_examples=4, stop_check_max_new_tokens=8)
+                           stop_check_every=5, stop_check_examples=4, stop_check_max_new_tokens=8,
+                           stop_after_checks=after)
     stop = AccuracyStop.from_script_args(args, processor, str(shell_dataset_dir), str(tmp_path))
     trainer = SimpleNamespace(accelerator=Accelerator(cpu=True), model_wrapped=model,
                               args=SimpleNamespace(gradient_checkpointing_kwargs=None))
@@ -71,7 +73,10 @@ def test_stop_check_decodes_validation_prompts_and_keeps_training_below_the_thre
     state = SimpleNamespace(global_step=5, is_world_process_zero=True)
     stop.on_step_end(None, state, control, model=model)
     line = json.loads((tmp_path / LOG_FILE).read_text())
-    assert line == {"step": 5, "accuracy": 0.0, "count": 4}  # a random model answers nothing parseable
+    assert stop.actions == [list(row["actions"]) for row in expected]
+    # a random model answers nothing parseable and restates no action
+    assert line == {"step": 5, "accuracy": 0.0, "transcribed_actions": None, "transcribed_by_position": [0.0] * 10,
+                    "count": 4}
     assert control.should_training_stop is False and stop.stopped_at is None
     state.global_step = 6  # not a check step: nothing decoded, nothing logged
     stop.on_step_end(None, state, control, model=model)
@@ -90,6 +95,31 @@ def test_reaching_the_threshold_stops_training(shell_dataset_dir, tiny_gemma3_di
     control = SimpleNamespace(should_training_stop=False)
     stop.on_step_end(None, SimpleNamespace(global_step=10, is_world_process_zero=True), control, model=None)
     assert control.should_training_stop is True and stop.stopped_at == 10
+
+
+def test_the_stop_waits_for_consecutive_checks_counted_across_a_resume(shell_dataset_dir, tiny_gemma3_dir, tmp_path):
+    from transformers import AutoModelForImageTextToText
+
+    scores = iter([0.8, 0.6, 0.8, 0.9])
+
+    class Measured(AccuracyStop):
+        def measure(self, model):
+            return {"accuracy": next(scores)}
+
+    model = AutoModelForImageTextToText.from_pretrained(tiny_gemma3_dir)
+    stop = _stop(shell_dataset_dir, tmp_path, 0.7, model=model, after=2)
+    stop.__class__ = Measured
+    stopped = []
+    for step in (5, 10, 15):
+        control = SimpleNamespace(should_training_stop=False)
+        stop.on_step_end(None, SimpleNamespace(global_step=step, is_world_process_zero=True), control, model=None)
+        stopped.append(control.should_training_stop)
+    assert stopped == [False, False, False]  # 0.8 alone, then broken by 0.6, then one in a row again
+    resumed = _stop(shell_dataset_dir, tmp_path, 0.7, model=model, after=2)  # a new callback on the same log
+    resumed.__class__ = Measured
+    control = SimpleNamespace(should_training_stop=False)
+    resumed.on_step_end(None, SimpleNamespace(global_step=20, is_world_process_zero=True), control, model=None)
+    assert control.should_training_stop is True and resumed.stopped_at == 20
 
 
 def test_chess_checks_log_changed_squares_and_can_stop_on_them(chess_dataset_dir, tiny_gemma3_dir, tmp_path):

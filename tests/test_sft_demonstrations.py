@@ -202,3 +202,23 @@ def test_chess_update_restates_each_changed_rank_before_writing_it():
     for length in (0, 1, 10):
         row = chess_row(length, images=False)
         assert parse_chess_answer(make_demonstration(row, "chess", "update")) == row["final_state"]
+
+
+@pytest.mark.parametrize("style, image_tokens", [("numbered-update", 4), ("numbered-update-brief", 1),
+                                                 ("numbered-update-restated", 16)])
+def test_a_numbered_step_is_as_many_tokens_as_an_image_action_of_its_geometry(style, image_tokens, tiny_gemma3_dir):
+    from transformers import AutoProcessor, Gemma3Processor
+
+    loaded = AutoProcessor.from_pretrained(tiny_gemma3_dir)
+    processor = Gemma3Processor(loaded.image_processor, loaded.tokenizer, chat_template=loaded.chat_template,
+                                image_seq_length=image_tokens)
+    row = shell_row(10, images=True)
+    prompt = build_prompt(row, "shell", modality="image")
+    text = processor.apply_chat_template(prompt["prompt"], tokenize=False, add_generation_prompt=True)
+    ids = processor(text=text, images=prompt["images"])["input_ids"][0]
+    starts = [i for i, token in enumerate(ids) if token == processor.tokenizer.boi_token_id]
+    image_action = {b - a for a, b in zip(starts, starts[1:])}
+    steps = make_demonstration(row, "shell", style).splitlines()[1:-1]
+    step_lengths = {len(processor.tokenizer(step + "\n", add_special_tokens=False)["input_ids"]) for step in steps}
+    assert len(starts) == 10 and len(steps) == 10
+    assert image_action == step_lengths == {7 + image_tokens}
