@@ -55,7 +55,7 @@ sft:
   # `Move 3: image 3: green shells are 1 and 2, so 1 swap 2 with ball 1 -> 2` per swap image: each step reads its
   # image (the two green shells) before the swap and the ball's move. At 16 image tokens an image action is 23
   # tokens and a step 11, so each step reads its image at another distance back: the warm-up learns to read the
-  # positions one after another (seed 0: the first four restated right at step 240, the rest at chance).
+  # positions one after another (seed 0: the first restated right at step 180, all ten at 260; tracking at 295).
   # `numbered-update-restated` steps are 23 tokens, one distance for every step, but twice the tokens to generate.
   demo_style: numbered-update
   trainable: language      # the vision tower keeps what the perception warm-up taught it. From a perception warm-up
@@ -63,8 +63,8 @@ sft:
                            # restated every action as the same swap through step 140; the language side alone read
                            # 67% of them at step 100
   stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO
-  stop_check_every: 20
-  stop_check_examples: 100
+  stop_check_every: 5      # once it reads every image, tracking jumps: checked every 20 steps, 37% at step 280 and
+  stop_check_examples: 50  # 97% at 300 (test 97.8 -> 99.2 after GRPO, p = 0.092); every 5, it stops at 295 with 90%
   stop_check_max_new_tokens: 160  # a ten-swap trace is 115 tokens
   dtype: float32
   attn_implementation: sdpa  # ~1.3x faster than eager on CPU; sequences stay inside the 512-token window
