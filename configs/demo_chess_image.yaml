@@ -1,6 +1,6 @@
 # Table 6.9's chess setting trained on image actions: the chess text recipe (configs/demo_chess_text.yaml) on move
 # images, with the shell image recipe's perception warm-up (configs/demo_shell_image.yaml); text actions held out.
-# Not yet run at full size: its settings are the two measured recipes', not tuned on chess images.
+# Its first run was stopped in the tracking warm-up (README, the four settings): not yet tuned on chess images.
 output_dir: runs/demo_chess_image
 seed: 0
 num_threads: 2
