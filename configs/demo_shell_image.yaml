@@ -55,7 +55,8 @@ sft:
   # `Move 3: image 3: green shells are 1 and 2, so 1 swap 2 with ball 1 -> 2` per swap image: each step reads its
   # image (the two green shells) before the swap and the ball's move. At 16 image tokens an image action is 23
   # tokens and a step 11, so each step reads its image at another distance back: the warm-up learns to read the
-  # positions one after another (seed 0: the first restated right at step 180, all ten at 260; tracking at 295).
+  # positions one after another (seed 0: the first restated right at step 200, all ten at 290; tracking 36% at
+  # step 270, 86% at 290).
   # `numbered-update-restated` steps are 23 tokens, one distance for every step, but twice the tokens to generate.
   demo_style: numbered-update
   trainable: language      # the vision tower keeps what the perception warm-up taught it. From a perception warm-up
@@ -63,16 +64,17 @@ sft:
                            # restated every action as the same swap through step 140; the language side alone read
                            # 67% of them at step 100
   stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO
-  stop_check_every: 5      # once it reads every image, tracking jumps: checked every 20 steps, 37% at step 280 and
-  stop_check_examples: 50  # 97% at 300 (test 97.8 -> 99.2 after GRPO, p = 0.092); every 5, it stops at 295 with 90%
+  stop_check_every: 10     # once it reads every image, tracking jumps within a few hundred demonstrations (at 32 a
+  stop_check_examples: 50  # step: 37% at step 280, 97% at 300; handed over at 97.8%, GRPO's gain was p = 0.092)
   stop_check_max_new_tokens: 160  # a ten-swap trace is 115 tokens
   dtype: float32
   attn_implementation: sdpa  # ~1.3x faster than eager on CPU; sequences stay inside the 512-token window
-  max_steps: 400           # a cap: the stop above comes first (linear decay over these steps)
+  max_steps: 1600          # a cap: the stop above comes first (linear decay over these steps)
   learning_rate: 3.0e-3
-  lr_scheduler_type: linear  # at a constant 3e-3 the reading fell back to `1 swap 3` against the rest (67%) by step 220
-  warmup_steps: 20
-  per_device_train_batch_size: 32
+  lr_scheduler_type: linear  # at a constant 3e-3 (32 a step) the reading fell back to `1 swap 3` against the rest (67%) by step 220
+  warmup_steps: 80
+  per_device_train_batch_size: 8   # the warm-up learns per step, not per demonstration: reading every image took
+                                   # ~250 steps at 8, 16 and 32 demonstrations a step alike
   max_length: 640          # a ten-image prompt is 257 tokens, its trace 115
   logging_steps: 10
   bf16: false
