@@ -70,8 +70,18 @@ def _check_args(domain, sizes, num_actions, images, image_size, pgn, start_ply, 
         check_pgn_path(pgn)
 
 
-def _ignore_interrupts() -> None:
+_pool_closing = None  # in each worker: the pool's shutdown event
+
+
+def _init_worker(closing) -> None:
+    global _pool_closing
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _pool_closing = closing
+
+
+def _closing() -> bool:
+    """In a worker: has the pool begun to shut down (so that no one will read the task's result)?"""
+    return _pool_closing is not None and _pool_closing.is_set()
 
 
 @contextlib.contextmanager
@@ -83,11 +93,17 @@ def _worker_pool(num_proc: int):
     lock forever (seen at 64 workers on tiny data). close() and join() let the queued tasks finish instead, so
     callers keep only a few tasks queued (`_in_order`). The workers ignore Ctrl-C, which reaches the whole
     process group: a worker it killed would never report its task, and join() would wait for it forever.
+    Instead, on the way out the pool tells its workers it is closing, and the tasks still running or queued
+    (whose results no one will read: the run was interrupted or has what it needs) return at their next item,
+    so a Ctrl-C waits for a game or an image, not for whole chunks (over 60 s on a loaded machine).
     """
-    pool = multiprocessing.get_context("fork").Pool(num_proc, initializer=_ignore_interrupts)
+    context = multiprocessing.get_context("fork")
+    closing = context.Event()
+    pool = context.Pool(num_proc, initializer=_init_worker, initargs=(closing,))
     try:
         yield pool
     finally:
+        closing.set()
         pool.close()
         pool.join()
 
@@ -101,6 +117,10 @@ def _in_order(pool, function, tasks, in_flight: int) -> Iterator:
         result = pending.popleft().get()
         pending.extend(pool.apply_async(function, (task,)) for task in itertools.islice(tasks, 1))
         yield result
+
+
+def _draw_chunk(task: tuple) -> list[tuple | None]:
+    return make_chunk(task, _closing)
 
 
 def _random_candidates(domain, seed, num_actions, start_ply, num_proc, total, max_draws) -> Iterator[tuple | None]:
@@ -117,11 +137,11 @@ def _random_candidates(domain, seed, num_actions, start_ply, num_proc, total, ma
     in_flight = 2 * num_proc
     with _worker_pool(num_proc) as pool:
         drawn = min(total, max_draws)
-        for chunk in _in_order(pool, make_chunk, tasks(0, drawn, _CHUNK), in_flight):
+        for chunk in _in_order(pool, _draw_chunk, tasks(0, drawn, _CHUNK), in_flight):
             yield from chunk
         while drawn < max_draws:
             end = min(drawn + num_proc * _EXTRA_CHUNK, max_draws)
-            for chunk in _in_order(pool, make_chunk, tasks(drawn, end, _EXTRA_CHUNK), in_flight):
+            for chunk in _in_order(pool, _draw_chunk, tasks(drawn, end, _EXTRA_CHUNK), in_flight):
                 yield from chunk
             drawn = end
 
@@ -149,7 +169,12 @@ def _collect(candidates, sizes: dict) -> tuple[dict, int, set]:
 
 def _embed_chunk(task: tuple) -> list[list[dict]]:
     domain, size, action_lists = task
-    return [[{"bytes": encoded_action(domain, a, size), "path": None} for a in acts] for acts in action_lists]
+    chunk = []
+    for acts in action_lists:
+        if _closing():
+            break
+        chunk.append([{"bytes": encoded_action(domain, a, size), "path": None} for a in acts])
+    return chunk
 
 
 def _embed_images(domain, size, action_lists, num_proc) -> list[list[dict]]:

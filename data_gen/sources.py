@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import random
-from typing import Iterator
+from typing import Callable, Iterator
 
 from data_gen import shell
 from data_gen.builtin_games import play_plausible_trajectory
@@ -57,10 +57,16 @@ def gc_paused():
             gc.enable()
 
 
-def make_chunk(task: tuple) -> list[tuple | None]:
-    """`iter_candidates(*task)` as a list (runs in worker processes)."""
+def make_chunk(task: tuple, stopped: Callable[[], bool] = lambda: False) -> list[tuple | None]:
+    """`iter_candidates(*task)` as a list (runs in worker processes); cut short once `stopped()`, whose caller
+    no longer wants the result."""
     with gc_paused():
-        return list(iter_candidates(*task))
+        chunk = []
+        for item in iter_candidates(*task):
+            if stopped():
+                break
+            chunk.append(item)
+        return chunk
 
 
 def pgn_trajectories(path: str, seed: int, num_actions: int, start_ply, counts: PgnCounts) -> Iterator[tuple]:

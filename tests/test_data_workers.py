@@ -92,3 +92,23 @@ def test_ctrl_c_stops_a_run_with_its_workers_and_writes_nothing(tmp_path):
     assert list(tmp_path.iterdir()) == []  # no dataset and no staging folder
     for worker in workers:
         assert not worker.is_running() or worker.status() == psutil.STATUS_ZOMBIE
+
+
+def test_a_chunk_stops_drawing_once_its_caller_stops_wanting_it():
+    from data_gen.sources import make_chunk
+
+    task = ("shell", 0, 0, 50, 4, "random")
+    assert len(make_chunk(task)) == 50
+    assert make_chunk(task, lambda: True) == []
+
+
+def test_a_pool_that_shuts_down_cuts_its_running_and_queued_tasks_short():
+    """On the way out (Ctrl-C, or the run has what it needs) the workers stop drawing: join() then waits for one
+    game per worker, not for whole chunks, whose results no one reads."""
+    from data_gen.generate import _draw_chunk, _worker_pool
+
+    games = 20_000  # tens of seconds per task if drawn to the end
+    with _worker_pool(2) as pool:
+        results = [pool.apply_async(_draw_chunk, (("chess", 0, 0, games, 3, "random"),)) for _ in range(4)]
+    lengths = [len(result.get(timeout=120)) for result in results]
+    assert all(length < games for length in lengths), lengths
