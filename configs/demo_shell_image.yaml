@@ -66,6 +66,8 @@ sft:
   stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO
   stop_check_every: 10     # once it reads every image, tracking jumps within a few hundred demonstrations (at 32 a
   stop_check_examples: 50  # step: 37% at step 280, 97% at 300; handed over at 97.8%, GRPO's gain was p = 0.092)
+  stop_check_dense_from: 0.5  # well above chance (1/3 on 50 trajectories): from here a check every 2 steps (seed 2
+  stop_check_dense_every: 2   # checked every 10 went 64% -> 100% between two checks: test 99.6 -> 99.6, p = 1)
   stop_check_max_new_tokens: 160  # a ten-swap trace is 115 tokens
   dtype: float32
   attn_implementation: sdpa  # ~1.3x faster than eager on CPU; sequences stay inside the 512-token window

@@ -59,6 +59,11 @@ class ScriptArguments(TrainingScriptArguments):
         "help": "consecutive checks at or above stop_at_accuracy before the warm-up stops (a perception warm-up "
                 "that stops at the first perfect check may only just tell its images apart)"})
     stop_check_max_new_tokens: int = field(default=256, metadata={"help": "generation budget per check example"})
+    stop_check_dense_from: float | None = field(default=None, metadata={
+        "help": "once a check reaches this (below stop_at_accuracy), check every stop_check_dense_every steps "
+                "until one falls below it again (unset: always every stop_check_every)"})
+    stop_check_dense_every: int = field(default=1, metadata={"help": "steps between checks at or above "
+                                                                     "stop_check_dense_from"})
 
     def validate(self) -> None:
         """Raise UsageError with one line saying what is wrong."""
@@ -100,8 +105,14 @@ class ScriptArguments(TrainingScriptArguments):
                                                     (self.domain != "chess" or self.task != "tracking")):
             raise UsageError(f"stop_metric must be accuracy (or changed_square_accuracy for chess tracking), "
                              f"got {self.stop_metric!r}")
-        if self.stop_check_every < 1 or self.stop_check_examples < 1 or self.stop_after_checks < 1:
-            raise UsageError("stop_check_every, stop_check_examples and stop_after_checks must be >= 1")
+        if (self.stop_check_every < 1 or self.stop_check_examples < 1 or self.stop_after_checks < 1
+                or self.stop_check_dense_every < 1):
+            raise UsageError("stop_check_every, stop_check_examples, stop_after_checks and stop_check_dense_every "
+                             "must be >= 1")
+        if self.stop_check_dense_from is not None and (
+                self.stop_at_accuracy is None or not 0.0 < self.stop_check_dense_from <= self.stop_at_accuracy):
+            raise UsageError(f"stop_check_dense_from must be in (0, stop_at_accuracy], got "
+                             f"{self.stop_check_dense_from} (stop_at_accuracy {self.stop_at_accuracy})")
 
     def default_generate_counts(self) -> list[int]:
         """10% more training rows than demonstrations (repeated prefixes are skipped), 50 validation and test."""

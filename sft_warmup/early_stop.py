@@ -19,7 +19,9 @@ LOG_FILE = "warmup_checks.jsonl"
 
 class AccuracyStop(TrainerCallback):
     """Every `every` steps, decode `prompts` greedily; stop training once `metric` >= `threshold` at `after`
-    consecutive checks.
+    consecutive checks. Once a check reaches `dense_from`, the checks come every `dense_every` steps instead (and
+    go back to `every` below it): a warm-up that climbs from chance to the threshold between two checks hands
+    GRPO a model with nothing left to fix.
 
     `metric` is a key of the benchmark's summary (`accuracy`; for chess also `changed_square_accuracy`, which
     a model copying the initial board cannot raise). Each check's line holds accuracy and, for chess, the
@@ -30,8 +32,11 @@ class AccuracyStop(TrainerCallback):
 
     def __init__(self, prompts: list[dict], targets: list, domain: str, processor, *, threshold: float,
                  every: int, max_new_tokens: int, output_dir: str, task: str = "tracking", metric: str = "accuracy",
-                 after: int = 1, actions: list[list[str]] | None = None):
+                 after: int = 1, actions: list[list[str]] | None = None, dense_from: float | None = None,
+                 dense_every: int = 1):
         self.prompts, self.targets, self.domain, self.processor = prompts, targets, domain, processor
+        self.dense_from, self.dense_every = dense_from, dense_every
+        self.cadence: int | None = None  # steps between checks from here on; set at the first step of a run
         self.actions = actions
         self.task, self.metric, self.after = task, metric, after
         self.threshold, self.every, self.max_new_tokens = threshold, every, max_new_tokens
@@ -67,7 +72,7 @@ class AccuracyStop(TrainerCallback):
                    processor, threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
                    max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir,
                    metric=script_args.stop_metric, after=script_args.stop_after_checks,
-                   actions=[list(row["actions"]) for row in selected])
+                   actions=[list(row["actions"]) for row in selected], **cls._dense_args(script_args))
 
     @classmethod
     def for_perception(cls, script_args, rows, processor, output_dir: str) -> AccuracyStop:
@@ -89,7 +94,12 @@ class AccuracyStop(TrainerCallback):
         return cls(prompts[:count], targets[:count], script_args.domain, processor,
                    threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
                    max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir, task="perception",
-                   after=script_args.stop_after_checks)
+                   after=script_args.stop_after_checks, **cls._dense_args(script_args))
+
+    @staticmethod
+    def _dense_args(script_args) -> dict:
+        return {"dense_from": getattr(script_args, "stop_check_dense_from", None),
+                "dense_every": getattr(script_args, "stop_check_dense_every", 1)}
 
     def measure(self, model) -> dict:
         """The check's metrics: {"accuracy": ...} (chess: and "changed_square_accuracy"; with actions, the
@@ -114,21 +124,28 @@ class AccuracyStop(TrainerCallback):
                                                   for v in transcription_by_position(records, self.domain)]
         return metrics
 
-    def _record(self, step: int, metrics: dict) -> bool:
-        """Main process: log the check and say whether to stop."""
+    def _record(self, step: int, metrics: dict) -> tuple[bool, int]:
+        """Main process: log the check; say whether to stop, and in how many steps to check next."""
         with open(self.path, "a") as handle:
             handle.write(json.dumps({"step": step, **metrics, "count": len(self.prompts)}) + "\n")
         if self._streak() < self.after:
-            return False
+            return False, self._cadence_after(metrics.get(self.metric) or 0.0)
         logger.warning("warm-up stopped at step %d: validation %s %.3f >= %.3f (%d check(s) in a row)", step,
                        self.metric, metrics[self.metric], self.threshold, self.after)
-        return True
+        return True, self.every
+
+    def _cadence_after(self, value: float) -> int:
+        return self.dense_every if self.dense_from is not None and value >= self.dense_from else self.every
+
+    def _logged_cadence(self) -> int:
+        """Main process: the cadence the checks already logged call for (a resumed run goes on as it was)."""
+        values = self._logged_values()
+        return self._cadence_after(values[-1]) if values else self.every
 
     def _streak(self) -> int:
         """Checks at or above the threshold at the end of the log: read back from the file, so that a resumed
         run counts the checks made before its checkpoint."""
-        with open(self.path) as handle:
-            values = [json.loads(line).get(self.metric) or 0.0 for line in handle if line.strip()]
+        values = self._logged_values()
         streak = 0
         for value in reversed(values):
             if value < self.threshold:
@@ -136,15 +153,24 @@ class AccuracyStop(TrainerCallback):
             streak += 1
         return streak
 
+    def _logged_values(self) -> list[float]:
+        if not os.path.exists(self.path):
+            return []
+        with open(self.path) as handle:
+            return [json.loads(line).get(self.metric) or 0.0 for line in handle if line.strip()]
+
     def on_step_end(self, args, state, control, **kwargs):
         from inference.validation import decode_during_training
         from training.distributed import decide_on_main
 
-        if state.global_step % self.every:
+        # Decided on the main process and sent to the others: every process checks at the same steps and stops
+        # after the same step (a process that trained on alone would wait forever for the others' gradients).
+        if self.cadence is None:
+            self.cadence = decide_on_main(self._logged_cadence)
+        if state.global_step % self.cadence:
             return
         metrics = decode_during_training(self.trainer, self.measure)  # the main process's figures, None elsewhere
-        # Decided once, on the main process, and sent to the others: every process stops after the same step
-        # (a process that trained on alone would wait forever for the others' gradients).
-        if decide_on_main(lambda: self._record(state.global_step, metrics)):
+        stop, self.cadence = decide_on_main(lambda: self._record(state.global_step, metrics))
+        if stop:
             self.stopped_at = state.global_step
             control.should_training_stop = True

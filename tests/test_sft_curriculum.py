@@ -37,7 +37,8 @@ def test_curriculum_demonstrations_end_at_their_own_length_and_score_one(shell_d
 @pytest.mark.parametrize("field, value, message", [
     ("min_num_actions", 0, "min_num_actions"), ("min_num_actions", 11, "min_num_actions"),
     ("stop_at_accuracy", 1.5, "stop_at_accuracy"), ("stop_check_every", 0, "stop_check_every"),
-    ("stop_after_checks", 0, "stop_after_checks"),
+    ("stop_after_checks", 0, "stop_after_checks"), ("stop_check_dense_every", 0, "stop_check_dense_every"),
+    ("stop_check_dense_from", 0.5, "stop_check_dense_from"),  # without stop_at_accuracy: nothing to be near
 ])
 def test_bad_curriculum_or_stop_settings_name_the_field(field, value, message):
     args = ScriptArguments(dataset_path="data/x", num_actions=10, **{field: value})
@@ -45,13 +46,14 @@ def test_bad_curriculum_or_stop_settings_name_the_field(field, value, message):
         args.validate()
 
 
-def _stop(shell_dataset_dir, tmp_path, threshold, processor=None, model=None, after=1):
+def _stop(shell_dataset_dir, tmp_path, threshold, processor=None, model=None, after=1, **dense):
     """The stop callback bound to a one-process trainer holding `model`."""
     from accelerate import Accelerator
 
     args = ScriptArguments(dataset_path=str(shell_dataset_dir), num_actions=10, stop_at_accuracy=threshold,
                            stop_check_every=5, stop_check_examples=4, stop_check_max_new_tokens=8,
-                           stop_after_checks=after)
+                           stop_after_checks=after, **dense)
+    args.validate()
     stop = AccuracyStop.from_script_args(args, processor, str(shell_dataset_dir), str(tmp_path))
     trainer = SimpleNamespace(accelerator=Accelerator(cpu=True), model_wrapped=model,
                               args=SimpleNamespace(gradient_checkpointing_kwargs=None))
@@ -150,3 +152,50 @@ def test_chess_checks_log_changed_squares_and_can_stop_on_them(chess_dataset_dir
 def test_stop_metric_must_exist_for_the_task(kwargs):
     with pytest.raises(ValueError, match="stop_metric"):
         ScriptArguments(dataset_path="data/x", **kwargs).validate()
+
+
+def test_checks_come_more_often_near_the_threshold_and_go_on_so_after_a_resume(
+        shell_dataset_dir, tiny_gemma3_dir, tmp_path):
+    from transformers import AutoModelForImageTextToText
+
+    scores = iter([0.3, 0.6, 0.4, 0.6, 0.7, 0.9])
+
+    class Measured(AccuracyStop):
+        def measure(self, model):
+            return {"accuracy": next(scores)}
+
+    model = AutoModelForImageTextToText.from_pretrained(tiny_gemma3_dir)
+    dense = {"stop_check_dense_from": 0.5, "stop_check_dense_every": 2}
+
+    def run(stop, steps):
+        for step in steps:
+            control = SimpleNamespace(should_training_stop=False)
+            stop.on_step_end(None, SimpleNamespace(global_step=step, is_world_process_zero=True), control, model=None)
+            if control.should_training_stop:
+                return step
+
+    stop = _stop(shell_dataset_dir, tmp_path, 0.8, model=model, **dense)
+    stop.__class__ = Measured
+    assert run(stop, range(1, 16)) is None
+    checked = [json.loads(line)["step"] for line in (tmp_path / LOG_FILE).read_text().splitlines()]
+    assert checked == [5, 10, 12, 15]  # 0.6 at step 10: every 2 steps; 0.4 at step 12: every 5 again
+    resumed = _stop(shell_dataset_dir, tmp_path, 0.8, model=model, **dense)  # the last check (0.6) was near
+    resumed.__class__ = Measured
+    assert run(resumed, range(16, 40)) == 18  # checks at 16 (0.7) and 18 (0.9)
+    checked = [json.loads(line)["step"] for line in (tmp_path / LOG_FILE).read_text().splitlines()]
+    assert checked == [5, 10, 12, 15, 16, 18]
+
+
+def test_without_a_dense_setting_the_checks_keep_their_cadence(shell_dataset_dir, tiny_gemma3_dir, tmp_path):
+    from transformers import AutoModelForImageTextToText
+
+    class Measured(AccuracyStop):
+        def measure(self, model):
+            return {"accuracy": 0.75}
+
+    stop = _stop(shell_dataset_dir, tmp_path, 0.8, model=AutoModelForImageTextToText.from_pretrained(tiny_gemma3_dir))
+    stop.__class__ = Measured
+    for step in range(1, 21):
+        stop.on_step_end(None, SimpleNamespace(global_step=step, is_world_process_zero=True),
+                         SimpleNamespace(should_training_stop=False), model=None)
+    assert [json.loads(line)["step"] for line in (tmp_path / LOG_FILE).read_text().splitlines()] == [5, 10, 15, 20]
