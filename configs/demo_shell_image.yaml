@@ -55,8 +55,8 @@ sft:
   # `Move 3: image 3: green shells are 1 and 2, so 1 swap 2 with ball 1 -> 2` per swap image: each step reads its
   # image (the two green shells) before the swap and the ball's move. At 16 image tokens an image action is 23
   # tokens and a step 11, so each step reads its image at another distance back: the warm-up learns to read the
-  # positions one after another (seed 0: the first restated right at step 200, all ten at 290; tracking 36% at
-  # step 270, 86% at 290).
+  # positions one after another (seed 0: the first restated right at step 200, 99.6% of all at 284; tracking 36% at
+  # step 270, 84% at 284).
   # `numbered-update-restated` steps are 23 tokens, one distance for every step, but twice the tokens to generate.
   demo_style: numbered-update
   trainable: language      # the vision tower keeps what the perception warm-up taught it. From a perception warm-up
