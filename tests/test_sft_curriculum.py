@@ -60,6 +60,22 @@ def _stop(shell_dataset_dir, tmp_path, threshold, processor=None, model=None, af
     return stop.bind(trainer)
 
 
+def _scripted(stop: AccuracyStop, scores) -> AccuracyStop:
+    """The callback with its checks' accuracies read from `scores` instead of decoded."""
+    scores = iter(scores)
+
+    class Scripted(AccuracyStop):
+        def measure(self, model):
+            return {"accuracy": next(scores)}
+
+    stop.__class__ = Scripted
+    return stop
+
+
+def _checked_steps(tmp_path) -> list[int]:
+    return [json.loads(line)["step"] for line in (tmp_path / LOG_FILE).read_text().splitlines()]
+
+
 def test_stop_check_decodes_validation_prompts_and_keeps_training_below_the_threshold(
         shell_dataset_dir, tiny_gemma3_dir, tmp_path):
     from models.loading import load_model_and_processor
@@ -158,14 +174,9 @@ def test_checks_come_more_often_near_the_threshold_and_go_on_so_after_a_resume(
         shell_dataset_dir, tiny_gemma3_dir, tmp_path):
     from transformers import AutoModelForImageTextToText
 
-    scores = iter([0.3, 0.6, 0.4, 0.6, 0.7, 0.9])
-
-    class Measured(AccuracyStop):
-        def measure(self, model):
-            return {"accuracy": next(scores)}
-
     model = AutoModelForImageTextToText.from_pretrained(tiny_gemma3_dir)
     dense = {"stop_check_dense_from": 0.5, "stop_check_dense_every": 2}
+    scores = iter([0.3, 0.6, 0.4, 0.6, 0.7, 0.9])
 
     def run(stop, steps):
         for step in steps:
@@ -174,28 +185,20 @@ def test_checks_come_more_often_near_the_threshold_and_go_on_so_after_a_resume(
             if control.should_training_stop:
                 return step
 
-    stop = _stop(shell_dataset_dir, tmp_path, 0.8, model=model, **dense)
-    stop.__class__ = Measured
+    stop = _scripted(_stop(shell_dataset_dir, tmp_path, 0.8, model=model, **dense), scores)
     assert run(stop, range(1, 16)) is None
-    checked = [json.loads(line)["step"] for line in (tmp_path / LOG_FILE).read_text().splitlines()]
-    assert checked == [5, 10, 12, 15]  # 0.6 at step 10: every 2 steps; 0.4 at step 12: every 5 again
-    resumed = _stop(shell_dataset_dir, tmp_path, 0.8, model=model, **dense)  # the last check (0.6) was near
-    resumed.__class__ = Measured
+    assert _checked_steps(tmp_path) == [5, 10, 12, 15]  # 0.6 at step 10: every 2 steps; 0.4 at 12: every 5 again
+    resumed = _scripted(_stop(shell_dataset_dir, tmp_path, 0.8, model=model, **dense), scores)  # last check: 0.6
     assert run(resumed, range(16, 40)) == 18  # checks at 16 (0.7) and 18 (0.9)
-    checked = [json.loads(line)["step"] for line in (tmp_path / LOG_FILE).read_text().splitlines()]
-    assert checked == [5, 10, 12, 15, 16, 18]
+    assert _checked_steps(tmp_path) == [5, 10, 12, 15, 16, 18]
 
 
 def test_without_a_dense_setting_the_checks_keep_their_cadence(shell_dataset_dir, tiny_gemma3_dir, tmp_path):
     from transformers import AutoModelForImageTextToText
 
-    class Measured(AccuracyStop):
-        def measure(self, model):
-            return {"accuracy": 0.75}
-
-    stop = _stop(shell_dataset_dir, tmp_path, 0.8, model=AutoModelForImageTextToText.from_pretrained(tiny_gemma3_dir))
-    stop.__class__ = Measured
+    model = AutoModelForImageTextToText.from_pretrained(tiny_gemma3_dir)
+    stop = _scripted(_stop(shell_dataset_dir, tmp_path, 0.8, model=model), [0.75] * 4)
     for step in range(1, 21):
         stop.on_step_end(None, SimpleNamespace(global_step=step, is_world_process_zero=True),
                          SimpleNamespace(should_training_stop=False), model=None)
-    assert [json.loads(line)["step"] for line in (tmp_path / LOG_FILE).read_text().splitlines()] == [5, 10, 15, 20]
+    assert _checked_steps(tmp_path) == [5, 10, 15, 20]
