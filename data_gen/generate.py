@@ -99,8 +99,17 @@ def _worker_pool(num_proc: int):
     """
     context = multiprocessing.get_context("fork")
     closing = context.Event()
-    pool = context.Pool(num_proc, initializer=_init_worker, initargs=(closing,))
+    # A Ctrl-C inside Pool() would leave a half-built pool with no close() and join(): at exit its finalizer
+    # terminates it, and waits forever for the queue lock an idle worker holds. Held back until the pool is
+    # built, the interrupt is raised inside the `try`, whose `finally` shuts the pool down properly.
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
+        pool = context.Pool(num_proc, initializer=_init_worker, initargs=(closing,))
+    except BaseException:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        raise
+    try:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)  # a Ctrl-C held back meanwhile is raised here
         yield pool
     finally:
         closing.set()

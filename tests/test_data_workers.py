@@ -112,3 +112,27 @@ def test_a_pool_that_shuts_down_cuts_its_running_and_queued_tasks_short():
         results = [pool.apply_async(_draw_chunk, (("chess", 0, 0, games, 3, "random"),)) for _ in range(4)]
     lengths = [len(result.get(timeout=120)) for result in results]
     assert all(length < games for length in lengths), lengths
+
+
+def test_ctrl_c_while_the_pool_is_being_built_still_shuts_it_down(tmp_path):
+    """The interrupt sent the moment both workers exist often lands inside Pool() itself: the run must still
+    exit (before, about one run in five hung at exit on a half-built pool)."""
+    import psutil
+
+    for attempt in range(8):
+        process = subprocess.Popen(
+            [sys.executable, "-m", "data_gen", "--domain", "chess", "--output-dir", str(tmp_path / f"run{attempt}"),
+             "--train", "100000", "--validation", "10", "--test", "10", "--num-proc", "2"],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        parent, deadline = psutil.Process(process.pid), time.monotonic() + 60
+        while process.poll() is None and len(parent.children()) < 2 and time.monotonic() < deadline:
+            pass  # no sleep: the interrupt should come as soon as the second worker is forked
+        os.killpg(process.pid, signal.SIGINT)
+        try:
+            process.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.communicate()
+            pytest.fail(f"attempt {attempt}: still running 30 s after Ctrl-C")
+        assert process.returncode == 130
+    assert list(tmp_path.iterdir()) == []
