@@ -95,7 +95,7 @@ def _worker_pool(num_proc: int):
     process group: a worker it killed would never report its task, and join() would wait for it forever.
     Instead, on the way out the pool tells its workers it is closing, and the tasks still running or queued
     (whose results no one will read: the run was interrupted or has what it needs) return at their next item,
-    so a Ctrl-C waits for a game or an image, not for whole chunks (over 60 s on a loaded machine).
+    so a Ctrl-C waits for a game or an image, not for whole chunks.
     """
     context = multiprocessing.get_context("fork")
     closing = context.Event()
