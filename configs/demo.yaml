@@ -48,6 +48,8 @@ sft:
   max_length: 512
   logging_steps: 10
   bf16: false
+  gradient_checkpointing: false  # TRL's default recomputes activations to save memory; on CPU at this size it
+                                 # only costs time: the same weights, 1.1-1.2x slower (bench/gradient_checkpointing_bench.py)
   use_cpu: true
   report_to: []
   disable_tqdm: false

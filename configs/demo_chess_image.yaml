@@ -45,6 +45,7 @@ perception:                # first, the benchmark's perception question: one mov
   per_device_train_batch_size: 16
   logging_steps: 10
   bf16: false
+  gradient_checkpointing: false  # as configs/demo.yaml: the same weights, faster on CPU
   use_cpu: true
   report_to: []
   disable_tqdm: false
@@ -70,6 +71,7 @@ sft:
   max_length: 768          # three 71-token image actions, the starting FEN and a 168-token trace
   logging_steps: 10
   bf16: false
+  gradient_checkpointing: false  # as configs/demo.yaml: the same weights, faster on CPU
   use_cpu: true
   report_to: []
   disable_tqdm: false

@@ -50,6 +50,7 @@ sft:
   max_length: 512
   logging_steps: 10
   bf16: false
+  gradient_checkpointing: false  # as configs/demo.yaml: the same weights, faster on CPU
   use_cpu: true
   report_to: []
   disable_tqdm: false

@@ -46,6 +46,7 @@ perception:                # first, the benchmark's perception question: one swa
   per_device_train_batch_size: 16
   logging_steps: 10
   bf16: false
+  gradient_checkpointing: false  # as configs/demo.yaml: the same weights, faster on CPU
   use_cpu: true
   report_to: []
   disable_tqdm: false
@@ -80,6 +81,7 @@ sft:
   max_length: 640          # a ten-image prompt is 257 tokens, its trace 115
   logging_steps: 10
   bf16: false
+  gradient_checkpointing: false  # as configs/demo.yaml: the same weights, faster on CPU
   use_cpu: true
   report_to: []
   disable_tqdm: false

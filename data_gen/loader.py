@@ -103,6 +103,30 @@ def load_dataset_dict(path: str | os.PathLike, images: bool = True,
     return datasets.DatasetDict({s: _finish(ds, domain, images, image_size, lazy, stored) for s, ds in loaded.items()})
 
 
+class ActionDrawer:
+    """Draws any action exactly as `load_split(path, image_size=image_size)` shows that action's image: rendered at
+    the requested size where the folder renders lazily, else at the stored size and resized as the loader resizes.
+    Only for folders written by data_gen: the official images come from another renderer."""
+
+    def __init__(self, domain: str, path: str | os.PathLike | None, image_size: int | None = None):
+        check_domain(domain)
+        if path is None or not _is_our_folder(str(path)):
+            raise DataGenError(f"drawn actions match only folders written by python -m data_gen, not {path or 'the official data'}")
+        meta = read_metadata(path) or {}
+        stored = meta.get("image_size") or DEFAULT_IMAGE_SIZE
+        columns = datasets.load_from_disk(str(path))
+        first = columns[next(iter(columns))] if isinstance(columns, datasets.DatasetDict) else columns
+        lazy = meta.get("images") == "lazy" or "image_actions" not in first.column_names
+        self.domain = domain
+        self.draw_size = (image_size or stored) if lazy else stored
+        self.size = image_size or stored
+
+    def __call__(self, action: str):
+        image = render_action(self.domain, action, self.draw_size)
+        size = (self.size, self.size)
+        return image if image.size == size else image.resize(size)  # as ResizeImageActions
+
+
 def infer_domain(ds: datasets.Dataset) -> str:
     dtype = getattr(ds.features["initial_state"], "dtype", "")
     return "chess" if dtype in ("string", "large_string") else "shell"

@@ -42,8 +42,13 @@ def image_digest(image) -> str:
 
 
 def perception_summary(records: list[dict]) -> dict:
-    """Fraction of image actions read correctly over the finished cascaded records, with a Wilson interval."""
-    outcomes = [item["correct"] for record in records for item in record.get("perception", [])]
-    summary = rate_metric("perception_accuracy", sum(map(bool, outcomes)), len(outcomes))
-    summary["perception_count"] = len(outcomes)
+    """Fraction of image actions read correctly over the finished cascaded records, with a Wilson interval; for
+    chess also the from-square and the to-square read correctly, each on its own (an unreadable answer misses both)."""
+    items = [item for record in records for item in record.get("perception", [])]
+    summary = rate_metric("perception_accuracy", sum(bool(item["correct"]) for item in items), len(items))
+    summary["perception_count"] = len(items)
+    if items and all(re.fullmatch(r"[a-h][1-8][a-h][1-8][qrbn]?", item["action"]) for item in items):
+        for name, part in (("from", slice(0, 2)), ("to", slice(2, 4))):
+            hits = sum(bool(item["perceived"]) and item["perceived"][part] == item["action"][part] for item in items)
+            summary.update(rate_metric(f"perception_{name}_square_accuracy", hits, len(items)))
     return summary

@@ -37,6 +37,10 @@ class ScriptArguments(TrainingScriptArguments):
         "help": "all; vision: train only the vision tower and projector (prompts without images then behave "
                 "exactly as before); language: everything else (keeps what a perception warm-up taught the vision "
                 "tower). Full weights, not with use_peft"})
+    perception_uniform_fraction: float = field(default=0.0, metadata={
+        "help": "perception task: the share of its demonstrations that are actions drawn uniformly (chess: a move "
+                "between any two squares) instead of the training split's, whose natural frequencies let a model "
+                "guess the to-square from the from-square"})
     num_actions: int = field(default=10, metadata={"help": "actions per demonstration (rows are truncated)"})
     num_demonstrations: int = field(default=1000, metadata={"help": "unique training prefixes to demonstrate"})
     # One default for every modality: writing each action out before its new state is the same habit on text
@@ -85,6 +89,10 @@ class ScriptArguments(TrainingScriptArguments):
             raise UsageError("targets self_text is a tracking stage; the perception task has its own targets")
         if self.targets == "self_text" and self.modality == "text":
             raise UsageError("targets self_text distils text answers into image prompts: set modality image or mixed")
+        if not 0.0 <= self.perception_uniform_fraction <= 1.0:
+            raise UsageError(f"perception_uniform_fraction must be in [0, 1], got {self.perception_uniform_fraction}")
+        if self.perception_uniform_fraction and self.task != "perception":
+            raise UsageError("perception_uniform_fraction applies to the perception task only")
         if self.trainable not in TRAINABLE:
             raise UsageError(f"trainable must be one of {', '.join(TRAINABLE)}, got {self.trainable!r}")
         if self.self_text_max_new_tokens < 1 or self.self_text_batch_size < 1:

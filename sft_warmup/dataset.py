@@ -176,26 +176,50 @@ def perception_actions(rows: Iterable[dict], num_actions: int, count: int | None
     return chosen
 
 
+def uniform_slots(count: int, fraction: float) -> list[bool]:
+    """Which of `count` examples are uniform actions: round(count * fraction) of them, spread evenly."""
+    uniform = round(count * fraction)
+    return [(i + 1) * uniform // count > i * uniform // count for i in range(count)]
+
+
 def build_perception_dataset(domain: str, *, dataset_path: str | None, num_actions: int = 10,
-                             num_demonstrations: int | None = 1000, image_size: int | None = None) -> datasets.Dataset:
-    """Single-image perception examples (one action image -> its action text) from the training split's actions."""
-    from data_gen.loader import load_split
+                             num_demonstrations: int | None = 1000, image_size: int | None = None,
+                             uniform_fraction: float = 0.0, seed: int = 0) -> datasets.Dataset:
+    """Single-image perception examples (one action image -> its action text) from the training split's actions;
+    with `uniform_fraction`, that share of the `num_demonstrations` are actions drawn uniformly instead
+    (data_gen.uniform_actions), spread evenly among the others and drawn as the training split's images are."""
+    from data_gen.loader import ActionDrawer, load_split
     from data_gen.prompts import _check_domain
+    from data_gen.uniform_actions import uniform_actions
 
     _check_domain(domain)
+    if not 0.0 <= uniform_fraction <= 1.0:
+        raise ValueError(f"uniform_fraction must be in [0, 1], got {uniform_fraction}")
+    if uniform_fraction and num_demonstrations is None:
+        raise ValueError("uniform perception actions need a number of demonstrations")
+    slots = uniform_slots(num_demonstrations, uniform_fraction) if uniform_fraction else None
     text_rows = load_split(domain, path=dataset_path, split=TRAIN_SPLIT, images=False)
-    chosen = perception_actions(text_rows, num_actions, num_demonstrations)
+    chosen = perception_actions(text_rows, num_actions, None if slots else num_demonstrations)
+    if slots:
+        chosen = chosen[:slots.count(False)]
+        drawn = iter(uniform_actions(domain, slots.count(True), seed))
+        games = iter(chosen)
+        chosen = [(None, i, next(drawn)) if uniform else next(games) for i, uniform in enumerate(slots)]
     if not chosen:
         raise ValueError("no training actions to build perception examples from")
     image_rows = load_split(domain, path=dataset_path, split=TRAIN_SPLIT, images=True, image_size=image_size)
+    draw = ActionDrawer(domain, dataset_path, image_size) if slots else None
     features, chunks, row, row_index, encode = perception_features(), [], None, None, EncodedImages()
     for start in range(0, len(chosen), _CHUNK):
         examples = []
         for index, position, action in chosen[start:start + _CHUNK]:
-            if index != row_index:  # a row's images are drawn (or decoded) once for all its actions
-                row, row_index = image_rows[index], index
-            example = perception_example(domain, action, row["image_actions"][position],
-                                         f"{row['example_id']}:{position}")
+            if index is None:
+                example = perception_example(domain, action, draw(action), f"uniform:{seed}:{position}")
+            else:
+                if index != row_index:  # a row's images are drawn (or decoded) once for all its actions
+                    row, row_index = image_rows[index], index
+                example = perception_example(domain, action, row["image_actions"][position],
+                                             f"{row['example_id']}:{position}")
             examples.append({**example, "images": encode(example["images"])})
         chunks.append(datasets.Dataset.from_list(examples, features=features))
     return datasets.concatenate_datasets(chunks) if len(chunks) > 1 else chunks[0]

@@ -57,7 +57,7 @@ def load_model(model_args, training_args):
     return model, processor
 
 
-def build_dataset(script_args, dataset_path: str | None, answers: dict[str, str] | None = None):
+def build_dataset(script_args, dataset_path: str | None, answers: dict[str, str] | None = None, seed: int = 0):
     """The SFT dataset; `answers` (example id -> completion) replaces the demonstrations (targets: self_text)."""
     from sft_warmup.dataset import build_perception_dataset, build_sft_dataset
 
@@ -66,7 +66,8 @@ def build_dataset(script_args, dataset_path: str | None, answers: dict[str, str]
             return build_perception_dataset(script_args.domain, dataset_path=dataset_path,
                                             num_actions=script_args.num_actions,
                                             num_demonstrations=script_args.num_demonstrations,
-                                            image_size=script_args.image_size)
+                                            image_size=script_args.image_size,
+                                            uniform_fraction=script_args.perception_uniform_fraction, seed=seed)
         return build_sft_dataset(
             script_args.domain, dataset_path=dataset_path, num_actions=script_args.num_actions,
             num_demonstrations=script_args.num_demonstrations, demo_style=script_args.demo_style,
@@ -117,9 +118,9 @@ def build_trainer(script_args, training_args, model_args, dataset_path: str | No
     if script_args.targets == "self_text":  # the targets come from the model itself: load it first
         model, processor = load_model(model_args, training_args)
         records = own_answers(script_args, training_args, model_args, model, processor, dataset_path)
-        dataset = build_dataset(script_args, dataset_path, answers=kept_answers(records))
+        dataset = build_dataset(script_args, dataset_path, answers=kept_answers(records), seed=training_args.seed)
     else:
-        dataset = build_dataset(script_args, dataset_path)
+        dataset = build_dataset(script_args, dataset_path, seed=training_args.seed)
         model, processor = load_model(model_args, training_args)
     if script_args.trainable != "all":
         from models.trainable import set_trainable

@@ -83,3 +83,80 @@ def test_encoded_images_are_encoded_once_per_distinct_image():
     import io
 
     assert Image.open(io.BytesIO(first[1]["bytes"])).convert("RGB").tobytes() == blue.tobytes()
+
+
+def test_uniform_actions_are_seeded_and_reach_every_square():
+    from data_gen.uniform_actions import uniform_actions
+
+    moves = uniform_actions("chess", 3000, seed=1)
+    assert moves == uniform_actions("chess", 3000, seed=1) != uniform_actions("chess", 3000, seed=2)
+    assert all(len(m) == 4 and m[:2] != m[2:] for m in moves)
+    squares = {f + r for f in "abcdefgh" for r in "12345678"}
+    assert {m[:2] for m in moves} == squares and {m[2:] for m in moves} == squares
+    assert set(uniform_actions("shell", 60)) == {"1 swap 2", "1 swap 3", "2 swap 3"}
+    with pytest.raises(ValueError, match="domain must be chess or shell"):
+        uniform_actions("go", 3)
+
+
+def test_uniform_share_replaces_game_actions_evenly(chess_dataset_dir):
+    natural = build_perception_dataset("chess", dataset_path=str(chess_dataset_dir), num_actions=3,
+                                       num_demonstrations=8)
+    mixed = build_perception_dataset("chess", dataset_path=str(chess_dataset_dir), num_actions=3,
+                                     num_demonstrations=8, uniform_fraction=0.5, seed=3)
+    assert len(mixed) == 8
+    uniform = [e["example_id"].startswith("uniform:") for e in mixed]
+    assert uniform == [False, True] * 4
+    # the game examples are the first four of the natural ones, in order
+    assert [e["action"] for e, u in zip(mixed, uniform) if not u] == [e["action"] for e in natural][:4]
+    all_uniform = build_perception_dataset("chess", dataset_path=str(chess_dataset_dir), num_demonstrations=5,
+                                           uniform_fraction=1.0, seed=3)
+    assert all(e["example_id"].startswith("uniform:") for e in all_uniform)
+    for example in mixed:
+        assert example["completion"] == [{"role": "assistant", "content": example["action"]}]
+
+
+@pytest.mark.parametrize("images, image_size", [("lazy", 112), ("lazy", 64), ("embed", 112), ("embed", 64)])
+def test_a_drawn_action_looks_exactly_like_the_same_action_in_the_data(images, image_size, tmp_path):
+    from data_gen.generate import generate_dataset
+    from data_gen.loader import ActionDrawer
+
+    folder = tmp_path / "chess"
+    generate_dataset("chess", folder, train=3, validation=1, test=1, num_actions=3, seed=0, images=images,
+                     image_size=112, num_proc=1)
+    row = load_split("chess", str(folder), "train", images=True, image_size=image_size)[0]
+    draw = ActionDrawer("chess", folder, image_size)
+    for action, image in zip(row["actions"], row["image_actions"]):
+        drawn = draw(action)
+        assert drawn.size == image.size == (image_size, image_size)
+        assert drawn.convert("RGB").tobytes() == image.convert("RGB").tobytes()
+
+
+def test_uniform_perception_refuses_official_data_and_bad_shares(chess_dataset_dir):
+    from data_gen.errors import DataGenError
+    from data_gen.loader import ActionDrawer
+
+    with pytest.raises(DataGenError, match="only folders written by python -m data_gen"):
+        ActionDrawer("chess", None)
+    with pytest.raises(ValueError, match=r"uniform_fraction must be in \[0, 1\]"):
+        build_perception_dataset("chess", dataset_path=str(chess_dataset_dir), uniform_fraction=1.5)
+    with pytest.raises(ValueError, match=r"perception_uniform_fraction must be in \[0, 1\]"):
+        ScriptArguments(dataset_path="data/x", task="perception", perception_uniform_fraction=-0.1).validate()
+    with pytest.raises(ValueError, match="applies to the perception task only"):
+        ScriptArguments(dataset_path="data/x", perception_uniform_fraction=0.5).validate()
+
+
+def test_perception_summary_tells_the_from_square_from_the_to_square():
+    from evaluation.perception import perception_summary
+
+    def item(action, perceived):
+        return {"action": action, "perceived": perceived, "correct": perceived == action}
+
+    records = [{"perception": [item("e2e4", "e2e4"), item("d7d6", "d7d5")]},
+               {"perception": [item("g1f3", None), item("b8c6", "c8c6")]}]
+    summary = perception_summary(records)
+    assert summary["perception_count"] == 4
+    assert summary["perception_accuracy"] == 0.25
+    assert summary["perception_from_square_accuracy"] == 0.5    # e2e4, d7d6; the unreadable answer misses both
+    assert summary["perception_to_square_accuracy"] == 0.5      # e2e4, b8c6
+    shell = perception_summary([{"perception": [item("1 swap 2", "1 swap 2")]}])
+    assert shell["perception_accuracy"] == 1.0 and "perception_from_square_accuracy" not in shell
