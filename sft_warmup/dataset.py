@@ -201,6 +201,9 @@ def build_perception_dataset(domain: str, *, dataset_path: str | None, num_actio
     text_rows = load_split(domain, path=dataset_path, split=TRAIN_SPLIT, images=False)
     chosen = perception_actions(text_rows, num_actions, None if slots else num_demonstrations)
     if slots:
+        if len(chosen) < slots.count(False):
+            raise ValueError(f"the training split has {len(chosen)} actions among its first {num_actions} per row, "
+                             f"fewer than the {slots.count(False)} game demonstrations asked")
         chosen = chosen[:slots.count(False)]
         drawn = iter(uniform_actions(domain, slots.count(True), seed))
         games = iter(chosen)

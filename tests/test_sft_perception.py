@@ -139,6 +139,9 @@ def test_uniform_perception_refuses_official_data_and_bad_shares(chess_dataset_d
         ActionDrawer("chess", None)
     with pytest.raises(ValueError, match=r"uniform_fraction must be in \[0, 1\]"):
         build_perception_dataset("chess", dataset_path=str(chess_dataset_dir), uniform_fraction=1.5)
+    with pytest.raises(ValueError, match="fewer than the 150 game demonstrations asked"):  # 40 rows x 3 actions
+        build_perception_dataset("chess", dataset_path=str(chess_dataset_dir), num_actions=3,
+                                 num_demonstrations=300, uniform_fraction=0.5)
     with pytest.raises(ValueError, match=r"perception_uniform_fraction must be in \[0, 1\]"):
         ScriptArguments(dataset_path="data/x", task="perception", perception_uniform_fraction=-0.1).validate()
     with pytest.raises(ValueError, match="applies to the perception task only"):
