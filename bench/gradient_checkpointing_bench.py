@@ -11,6 +11,7 @@ the largest weight difference between the two results (0 where checkpointing cha
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import tempfile
@@ -32,13 +33,11 @@ def train_once(stage: dict, folder: str, checkpointing: bool, steps: int) -> tup
     values = {k: v for k, v in stage.items() if not k.startswith(DROPPED)}
     values.update(output_dir=folder, max_steps=steps, gradient_checkpointing=checkpointing, logging_steps=steps,
                   disable_tqdm=True)
-    path = os.path.join(folder + ".yaml")
+    path = folder + ".yaml"
     with open(path, "w") as handle:
         yaml.safe_dump(values, handle)
     if main(["--config", path]) != 0:
         raise SystemExit(f"error: the warm-up in {folder} failed")
-    import json
-
     state = json.load(open(os.path.join(folder, "trainer_state.json")))
     runtime = next(entry["train_runtime"] for entry in state["log_history"] if "train_runtime" in entry)
     return runtime / steps, os.path.join(folder, "model.safetensors")

@@ -87,6 +87,16 @@ def check_dataset_folder(path: str) -> None:
                        "dataset_dict.json) nor a copy of the official MET-Bench layout (no full/ folder of data files)")
 
 
+def _load_folder(path: str) -> datasets.DatasetDict:
+    loaded = datasets.load_from_disk(path)
+    return datasets.DatasetDict({"test": loaded}) if isinstance(loaded, datasets.Dataset) else loaded
+
+
+def _renders_lazily(meta: dict, loaded: datasets.DatasetDict) -> bool:
+    """Whether the folder's images are drawn from the actions on load, rather than stored."""
+    return meta.get("images") == "lazy" or "image_actions" not in loaded[next(iter(loaded))].column_names
+
+
 def load_dataset_dict(path: str | os.PathLike, images: bool = True,
                       image_size: int | None = None) -> datasets.DatasetDict:
     """All splits of a folder written by `python -m data_gen`."""
@@ -94,11 +104,9 @@ def load_dataset_dict(path: str | os.PathLike, images: bool = True,
     if not _is_our_folder(path):
         raise DataGenError(f"{path} is not a dataset folder written by data_gen (no dataset_dict.json)")
     meta = read_metadata(path) or {}
-    loaded = datasets.load_from_disk(path)
-    if isinstance(loaded, datasets.Dataset):
-        loaded = datasets.DatasetDict({"test": loaded})
+    loaded = _load_folder(path)
     domain = meta.get("domain") or infer_domain(loaded[next(iter(loaded))])
-    lazy = meta.get("images") == "lazy" or "image_actions" not in loaded[next(iter(loaded))].column_names
+    lazy = _renders_lazily(meta, loaded)
     stored = meta.get("image_size")
     return datasets.DatasetDict({s: _finish(ds, domain, images, image_size, lazy, stored) for s, ds in loaded.items()})
 
@@ -114,9 +122,7 @@ class ActionDrawer:
             raise DataGenError(f"drawn actions match only folders written by python -m data_gen, not {path or 'the official data'}")
         meta = read_metadata(path) or {}
         stored = meta.get("image_size") or DEFAULT_IMAGE_SIZE
-        columns = datasets.load_from_disk(str(path))
-        first = columns[next(iter(columns))] if isinstance(columns, datasets.DatasetDict) else columns
-        lazy = meta.get("images") == "lazy" or "image_actions" not in first.column_names
+        lazy = _renders_lazily(meta, _load_folder(str(path)))
         self.domain = domain
         self.draw_size = (image_size or stored) if lazy else stored
         self.size = image_size or stored
