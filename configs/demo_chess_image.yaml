@@ -1,6 +1,6 @@
 # Table 6.9's chess setting trained on image actions: the chess text recipe (configs/demo_chess_text.yaml) on move
-# images, with the shell image recipe's perception warm-up (configs/demo_shell_image.yaml); text actions held out.
-# Its first run was stopped in the tracking warm-up (README, the four settings): not yet tuned on chess images.
+# images, with the shell image recipe's perception warm-up (configs/demo_shell_image.yaml) and a tracking warm-up
+# on text and image trajectories; GRPO trains on images alone, text actions held out.
 output_dir: runs/demo_chess_image
 seed: 0
 num_threads: 2
@@ -52,13 +52,21 @@ perception:                # first, the benchmark's perception question: one mov
 
 sft:
   num_demonstrations: 2500
+  # half the trajectories with text moves, half with move images (whole trajectories, so each prompt is one or
+  # the other): the text ones teach writing the board, which is the same on both, the image ones reading the
+  # moves in context. Image-only, stopped at 70% changed squares: 75.4% per square on the test split (README)
+  modality: mixed
+  image_fraction: 0.5
+  mix_per: trajectory
   # `e2e4 P: 2 PPPPPPPP -> PPPP1PPP, 4 8 -> 4P3` per move, as the text recipe: each move restated from its image,
   # then the ranks it changes, old then new
   demo_style: update
   trainable: language      # keeps what the perception warm-up taught the vision tower (see the shell image recipe)
-  stop_at_accuracy: 0.7
-  stop_metric: changed_square_accuracy  # a model that copies the initial board scores 91% per square here
-  stop_check_every: 20
+  stop_check_modality: image  # stop once it tracks the moves of images, the trained modality
+  stop_at_accuracy: 0.9    # per square, which scores an invalid board 0: on changed squares (70%) it handed over
+                           # boards a tenth of them invalid
+  stop_metric: accuracy
+  stop_check_every: 40     # from step 480 (85.0%) to 520 (95.1%); every 20 steps stops at 520 too, same weights
   stop_check_examples: 100
   stop_check_max_new_tokens: 200
   dtype: float32

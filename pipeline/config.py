@@ -62,7 +62,15 @@ def _positive_int(section: str, values: dict, key: str) -> None:
 
 def _training_section(config: dict, name: str) -> None:
     stage = _section(config, name, None)
-    owned = sorted(set(stage) & STAGE_OWNED)
+    warmup_mix = set()
+    if name == "sft" and "modality" in stage:
+        # A tracking warm-up may mix text trajectories into an image recipe's (or images into a text recipe's):
+        # the rest of the pipeline still trains and reports the recipe's trained modality.
+        if stage["modality"] != "mixed":
+            raise ConfigError(f"sft.modality: only mixed may be set here (the recipe's trained_modality is the "
+                              f"rest), got {stage['modality']!r}")
+        warmup_mix = {"modality"}
+    owned = sorted(set(stage) & STAGE_OWNED - warmup_mix)
     if owned:
         raise ConfigError(f"{name}.{owned[0]}: set by the pipeline, remove it from the stage section")
     owned = sorted(set(stage) & TRAINING_OWNED[name])
@@ -127,6 +135,11 @@ def validate(config: dict) -> dict:
     if grpo.get("num_generations", GROUP_SIZE) != GROUP_SIZE:
         raise ConfigError(f"grpo.num_generations: the demo uses the paper's groups of {GROUP_SIZE}")
     return config
+
+
+def warmup_is_mixed(config: dict) -> bool:
+    """Whether the tracking warm-up learned from text and image trajectories (GRPO keeps trained_modality)."""
+    return config.get("sft", {}).get("modality") == "mixed"
 
 
 def setting_key(config: dict) -> str:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pipeline.config import setting_key
+from pipeline.config import setting_key, warmup_is_mixed
 from pipeline.stages import Paths, describe, example_scores, game_start_baseline, sample_responses, trainer_log
 from pipeline.stats import mcnemar_exact, paired_outcomes, paired_scores, paired_wilcoxon
 
@@ -87,6 +87,18 @@ def results_table(summaries: dict, domain: str, trained: str, modalities: list[s
     for label, text, image in PAPER_ROWS[domain]:
         lines.append(f"| {label} | {_paper_cell(text)} | {_paper_cell(image)} |")
     return "\n".join(lines)
+
+
+def trained_sentence(config: dict) -> str:
+    """Which actions each stage trained on, and what is held out of what."""
+    trained, seed = config["trained_modality"], config["seed"]
+    if warmup_is_mixed(config):
+        share = config["sft"].get("image_fraction")
+        share = f" ({share:.0%} image)" if isinstance(share, (int, float)) else ""
+        return (f"GRPO trains on **{trained}** actions only; the tracking warm-up before it learned from text and "
+                f"image trajectories{share}, so the other modality is held out of GRPO, not of the "
+                f"warm-up (seed {seed}).")
+    return f"The model is trained on **{trained}** actions only; the other modality is held out (seed {seed})."
 
 
 def chess_metrics_table(summaries: dict, trained: str, modalities: list[str]) -> str:
@@ -375,8 +387,7 @@ def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
         "",
         f"{metric.capitalize()} (%) on {n} test examples with {config['data']['num_actions']} "
         f"{ACTION_WORDS[domain]} per modality, chain-of-thought prompt, greedy decoding; ± is the half-width of the "
-        f"95% {'Wilson' if domain == 'shell' else 'clustered normal'} interval. The model is trained on "
-        f"**{trained}** actions only; the other modality is held out (seed {config['seed']}).",
+        f"95% {'Wilson' if domain == 'shell' else 'clustered normal'} interval. " + trained_sentence(config),
         "",
         results_table(stages, domain, trained, modalities),
         "",

@@ -113,8 +113,11 @@ def perception_config(config: dict, paths: Paths) -> dict:
 
 
 def sft_config(config: dict, paths: Paths) -> dict:
-    return {**config["sft"], **_common(config, paths, sft_start(config, paths), paths.sft),
-            "task": "tracking", "save_strategy": "no"}
+    values = {**config["sft"], **_common(config, paths, sft_start(config, paths), paths.sft),
+              "task": "tracking", "save_strategy": "no"}
+    if "modality" in config["sft"]:  # a mixed warm-up (pipeline.config allows only `mixed` here)
+        values["modality"] = config["sft"]["modality"]
+    return values
 
 
 def grpo_config(config: dict, paths: Paths) -> dict:

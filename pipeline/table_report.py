@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipeline.config import TRAINED_MODALITIES as MODALITIES  # text and image: the columns of Table 6.9
+from pipeline.config import warmup_is_mixed
 from pipeline.report import CHESS_METRICS, DOMAIN_NAMES, PAPER_ROWS, interval_errors, metric_cell
 
 STAGES = ("base", "sft", "grpo")
@@ -19,11 +20,11 @@ def _p(value: float | None) -> str:
     return "-" if value is None else f"{value:.2g}"
 
 
-def _row_label(stage: str, trained: str, perception: bool) -> str:
+def _row_label(stage: str, trained: str, perception: bool, mixed: bool = False) -> str:
     if stage == "base":
         return f"Tiny Gemma 3, base (random weights; recipe trained on {trained})"
     if stage == "sft":
-        return f"+ {'perception and ' if perception else ''}SFT warm-up, {trained}"
+        return f"+ {'perception and ' if perception else ''}SFT warm-up, {'text and image' if mixed else trained}"
     return f"+ GRPO {trained}"
 
 
@@ -43,7 +44,7 @@ def domain_table(domain: str, summaries: dict, configs: dict) -> list[str]:
                 p = _p(summary.get("grpo_vs_sft_p"))
                 if domain == "chess":
                     p = f"{p} (per square), {_p(summary.get('grpo_vs_sft_p_changed'))} (changed)"
-            label = _row_label(stage, trained, "perception" in config)
+            label = _row_label(stage, trained, "perception" in config, warmup_is_mixed(config))
             lines.append(f"| {label} | {' | '.join(cells)} | {p} |")
     if domain == "chess":
         start = next((s["base"].get("game_start_baseline") for k, s in summaries.items()
@@ -76,8 +77,9 @@ def chess_detail(summaries: dict) -> list[str]:
     return lines
 
 
-def transfer_sentence(summaries: dict) -> str:
-    """What the held-out columns show: the held-out change from warm-up to GRPO beside the trained one."""
+def transfer_sentence(summaries: dict, configs: dict | None = None) -> str:
+    """What the held-out columns show: the held-out change from warm-up to GRPO beside the trained one (held out
+    of GRPO: a recipe whose warm-up mixed both modalities is said to)."""
     parts = []
     for key, summary in summaries.items():
         if key == "seeds" or "-" not in key:
@@ -93,7 +95,9 @@ def transfer_sentence(summaries: dict) -> str:
             values[modality] = 100 * (grpo[metric] - sft[metric])
         if len(values) == 2:
             what = "changed squares" if domain == "chess" else "accuracy"
-            parts.append(f"{key}: {values[trained]:+.1f} points trained vs {values[held]:+.1f} held out ({what})")
+            mixed = ", its warm-up on both" if warmup_is_mixed((configs or {}).get(key, {})) else ""
+            parts.append(f"{key}: {values[trained]:+.1f} points trained vs {values[held]:+.1f} held out "
+                         f"({what}{mixed})")
     if not parts:
         return ""
     return ("Transfer: GRPO's change over its own warm-up, trained vs held-out modality, is " + "; ".join(parts) +
@@ -212,7 +216,7 @@ def write_table(out: Path, summaries: dict, configs: dict) -> Path:
     lines += ["Significance: GRPO against its own warm-up on the same test examples of the trained modality; "
               "McNemar's exact test (two-sided) for shell, a Wilcoxon signed-rank test (two-sided, zero differences "
               "dropped) on the per-example per-square and changed-square scores for chess.", ""]
-    sentence = transfer_sentence(settings)
+    sentence = transfer_sentence(settings, configs)
     if sentence:
         lines += [sentence, ""]
     lines += [f"![table]({figure.name})", ""]

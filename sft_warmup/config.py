@@ -63,6 +63,9 @@ class ScriptArguments(TrainingScriptArguments):
         "help": "consecutive checks at or above stop_at_accuracy before the warm-up stops (a perception warm-up "
                 "that stops at the first perfect check may only just tell its images apart)"})
     stop_check_max_new_tokens: int = field(default=256, metadata={"help": "generation budget per check example"})
+    stop_check_modality: str | None = field(default=None, metadata={
+        "help": "text or image: the actions of the tracking checks' prompts (unset: as the warm-up's, mixed "
+                "included); a mixed warm-up that should stop once it tracks image actions checks image"})
     stop_check_dense_from: float | None = field(default=None, metadata={
         "help": "once a check reaches this (below stop_at_accuracy), check every stop_check_dense_every steps "
                 "until one falls below it again (unset: always every stop_check_every)"})
@@ -113,6 +116,10 @@ class ScriptArguments(TrainingScriptArguments):
                                                     (self.domain != "chess" or self.task != "tracking")):
             raise UsageError(f"stop_metric must be accuracy (or changed_square_accuracy for chess tracking), "
                              f"got {self.stop_metric!r}")
+        if self.stop_check_modality is not None and (self.stop_check_modality not in ("text", "image")
+                                                     or self.task != "tracking"):
+            raise UsageError(f"stop_check_modality must be text or image (tracking only), got "
+                             f"{self.stop_check_modality!r}")
         if (self.stop_check_every < 1 or self.stop_check_examples < 1 or self.stop_after_checks < 1
                 or self.stop_check_dense_every < 1):
             raise UsageError("stop_check_every, stop_check_examples, stop_after_checks and stop_check_dense_every "

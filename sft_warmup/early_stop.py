@@ -56,7 +56,8 @@ class AccuracyStop(TrainerCallback):
         from data_gen.schema import select_prefixes
 
         task = getattr(script_args, "task", "tracking")
-        images = script_args.modality != "text" or task == "perception"
+        check_modality = getattr(script_args, "stop_check_modality", None) or script_args.modality
+        images = check_modality != "text" or task == "perception"
         rows = load_split(script_args.domain, path=dataset_path, split="validation", images=images,
                           image_size=script_args.image_size)
         if task == "perception":
@@ -64,7 +65,7 @@ class AccuracyStop(TrainerCallback):
         selected = select_prefixes(rows, script_args.num_actions, min(script_args.stop_check_examples, len(rows)))
         prompts = []
         for row in selected:
-            modality, fraction = row_modality(str(row["example_id"]), script_args.modality, script_args.image_fraction,
+            modality, fraction = row_modality(str(row["example_id"]), check_modality, script_args.image_fraction,
                                               getattr(script_args, "mix_per", "action"))
             prompts.append(build_prompt(row, script_args.domain, style=DEFAULT_STYLE, modality=modality,
                                         image_fraction=fraction))

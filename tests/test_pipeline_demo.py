@@ -133,6 +133,23 @@ def test_config_refuses_training_keys_the_pipeline_owns(tmp_path, section, key, 
         validate(config)
 
 
+def test_a_mixed_warm_up_reaches_the_sft_stage_only_and_nothing_else_is_refused(tmp_path):
+    from pipeline.stages import Paths, grpo_config, sft_config
+
+    config = tiny_config(tmp_path / "run", tmp_path / "model")
+    config["sft"]["modality"] = "image"
+    with pytest.raises(ConfigError, match=r"^sft\.modality: only mixed may be set here"):
+        validate(config)
+    config["sft"].update(modality="mixed", image_fraction=0.5, mix_per="trajectory")
+    paths = Paths.of(validate(config))
+    sft = sft_config(config, paths)
+    assert (sft["modality"], sft["image_fraction"], sft["mix_per"]) == ("mixed", 0.5, "trajectory")
+    assert grpo_config(config, paths)["modality"] == "text"  # GRPO still trains the recipe's trained modality
+    config["grpo"]["modality"] = "mixed"
+    with pytest.raises(ConfigError, match=r"^grpo\.modality: set by the pipeline"):
+        validate(config)
+
+
 def test_grpo_stage_config_honours_optim_and_takes_the_reward_from_the_domain(tmp_path):
     from pipeline.stages import Paths, grpo_config
 

@@ -129,3 +129,26 @@ def test_table_cli_checks_every_recipe_first(tmp_path, capsys):
         plan([DEFAULT_CONFIGS[0], DEFAULT_CONFIGS[0]], str(tmp_path / "t"), [])
     with pytest.raises(ConfigError, match="--seeds"):
         plan([DEFAULT_CONFIGS[2]], str(tmp_path / "t"), [1])
+
+
+def test_a_mixed_warm_up_is_named_where_the_held_out_modality_is_reported():
+    from pipeline.report import trained_sentence
+    from pipeline.table_report import _row_label, transfer_sentence
+
+    def entry(changed):
+        return {"changed_square_accuracy": changed}
+
+    summary = {"sft": {"chess-image": entry(0.7), "chess-text": entry(0.8)},
+               "grpo": {"chess-image": entry(0.75), "chess-text": entry(0.8)}}
+    plain = {"trained_modality": "image", "seed": 0, "sft": {}}
+    mixed = {"trained_modality": "image", "seed": 0, "sft": {"modality": "mixed", "image_fraction": 0.5}}
+    assert transfer_sentence({"chess-image": summary}, {"chess-image": plain}).startswith(
+        "Transfer: GRPO's change over its own warm-up, trained vs held-out modality, is chess-image: +5.0 points "
+        "trained vs +0.0 held out (changed squares).")
+    assert "+0.0 held out (changed squares, its warm-up on both)." in transfer_sentence(
+        {"chess-image": summary}, {"chess-image": mixed})
+    assert trained_sentence(plain) == "The model is trained on **image** actions only; the other modality is held out (seed 0)."
+    assert "text and image trajectories (50% image), so the other modality is held out of GRPO, not of the warm-up" \
+        in trained_sentence(mixed)
+    assert _row_label("sft", "image", True, True) == "+ perception and SFT warm-up, text and image"
+    assert _row_label("sft", "image", True) == "+ perception and SFT warm-up, image"

@@ -163,6 +163,21 @@ def test_chess_checks_log_changed_squares_and_can_stop_on_them(chess_dataset_dir
     assert lines[1] == {"step": 2, "accuracy": 0.9, "changed_square_accuracy": 0.75, "count": 4}
 
 
+def test_a_mixed_warm_up_can_check_on_image_prompts_alone(chess_dataset_dir, tmp_path):
+    common = dict(domain="chess", dataset_path=str(chess_dataset_dir), num_actions=3, stop_at_accuracy=0.9,
+                  stop_check_examples=6, modality="mixed", image_fraction=0.5, mix_per="trajectory")
+    shown = {}
+    for check in (None, "image", "text"):
+        args = ScriptArguments(**common, stop_check_modality=check)
+        args.validate()
+        stop = AccuracyStop.from_script_args(args, None, str(chess_dataset_dir), str(tmp_path))
+        shown[check] = [len(prompt["images"]) for prompt in stop.prompts]  # image actions in each check prompt
+    assert shown["image"] == [3] * 6 and shown["text"] == [0] * 6
+    assert set(shown[None]) == {0, 3}  # unset: the warm-up's own mix of whole-image and whole-text trajectories
+    with pytest.raises(ValueError, match="stop_check_modality"):
+        ScriptArguments(**common, stop_check_modality="mixed").validate()
+
+
 @pytest.mark.parametrize("kwargs", [{"stop_metric": "exact"}, {"stop_metric": "changed_square_accuracy"},
                                     {"domain": "chess", "task": "perception", "stop_metric": "changed_square_accuracy"}])
 def test_stop_metric_must_exist_for_the_task(kwargs):
