@@ -1,8 +1,7 @@
 """The chess moves cost bench: its answer budgets follow the demonstrations' length, and it refuses what it cannot use."""
 
-import importlib.util
+import importlib
 import sys
-from pathlib import Path
 
 import pytest
 import yaml
@@ -10,11 +9,7 @@ import yaml
 
 @pytest.fixture(scope="module")
 def bench():
-    path = Path(__file__).resolve().parents[1] / "bench" / "chess_moves_cost_bench.py"
-    spec = importlib.util.spec_from_file_location("chess_moves_cost_bench", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module("bench.chess_moves_cost_bench")  # it imports its sibling bench the same way
 
 
 class CharacterTokenizer:
