@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipeline.config import TRAINED_MODALITIES as MODALITIES  # text and image: the columns of Table 6.9
-from pipeline.config import warmup_is_mixed
+from pipeline.config import warmup_is_mixed  # a warm-up on both: what its held-out modality is held out of
 from pipeline.report import CHESS_METRICS, DOMAIN_NAMES, PAPER_ROWS, interval_errors, metric_cell
 
 STAGES = ("base", "sft", "grpo")
