@@ -57,6 +57,7 @@ def decode_seconds(model, processor, rows: list[dict], moves: int, budget: int, 
 def step_seconds(stage: dict, folder: str, moves: int, steps: int) -> float:
     from bench.gradient_checkpointing_bench import train_once
 
+    # room for the longer prompt and answer (a text move and its `update` step take well under 96 tokens)
     longer = {**stage, "num_actions": moves, "max_length": max(stage.get("max_length", 512), 96 * moves + 256)}
     per_step, _ = train_once(longer, folder, False, steps)
     return per_step
@@ -86,8 +87,8 @@ def main() -> int:
     from models.loading import load_model_and_processor
 
     torch.set_num_threads(args.num_threads)
-    run_config = yaml.safe_load(open(os.path.join(args.run, "stage_configs", "grpo.yaml")))
-    recipe_budget = run_config["max_completion_length"]
+    grpo_stage = yaml.safe_load(open(os.path.join(args.run, "stage_configs", "grpo.yaml")))
+    recipe_budget = grpo_stage["max_completion_length"]
     rows = list(load_split("chess", path=stage["dataset_path"], split="test", images=False))[:args.prompts]
     if min(len(row["actions"]) for row in rows) < max(args.moves):
         raise SystemExit(f"error: the run's games are shorter than {max(args.moves)} moves (data.trajectory_actions)")

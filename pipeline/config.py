@@ -70,7 +70,7 @@ def _training_section(config: dict, name: str) -> None:
             raise ConfigError(f"sft.modality: only mixed may be set here (the recipe's trained_modality is the "
                               f"rest), got {stage['modality']!r}")
         warmup_mix = {"modality"}
-    owned = sorted(set(stage) & STAGE_OWNED - warmup_mix)
+    owned = sorted(set(stage) & (STAGE_OWNED - warmup_mix))
     if owned:
         raise ConfigError(f"{name}.{owned[0]}: set by the pipeline, remove it from the stage section")
     owned = sorted(set(stage) & TRAINING_OWNED[name])
