@@ -67,6 +67,8 @@ sft:
                            # boards a tenth of them invalid
   stop_metric: accuracy
   stop_check_every: 40     # from step 480 (85.0%) to 520 (95.1%); every 20 steps stops at 520 too, same weights
+  stop_check_from: 320     # a check decodes 100 image prompts (about 12 s); before step 320 no check of seeds 0-2
+                           # read more than 62% per square, far from the stop; training is the same either way
   stop_check_examples: 100
   stop_check_max_new_tokens: 200
   dtype: float32

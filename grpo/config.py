@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from common.constants import DOMAINS, MODALITIES
+from common.constants import DOMAINS, MODALITIES, TRAINABLE
 from training.args import ConfigError, TrainingScriptArguments
 
 __all__ = ["ConfigError", "ScriptArguments", "modality_key", "validate_script_args"]
@@ -35,6 +35,12 @@ class ScriptArguments(TrainingScriptArguments):
         default="full",
         metadata={"help": "full (exact KL over the vocabulary per token) or sampled (k3 estimate on the sampled "
                           "tokens, no vocabulary-sized logits: for large vocabularies)."},
+    )
+    trainable: str = field(
+        default="all",
+        metadata={"help": "all; language: freeze the vision tower and projector (models.trainable), so that GRPO "
+                          "cannot unlearn what a perception warm-up taught them; vision: only those. Full weights, "
+                          "not with use_peft."},
     )
     num_actions: int = field(default=10, metadata={"help": "Actions per training trajectory."})
     num_train_trajectories: int = field(default=10000, metadata={"help": "Training trajectories (prompts)."})
@@ -104,6 +110,10 @@ def validate_script_args(script_args: ScriptArguments, training_args, model_args
         raise ConfigError("mix_per", f"{script_args.mix_per!r} is not one of {', '.join(MIX_UNITS)}")
     if script_args.mix_per != "action" and script_args.modality != "mixed":
         raise ConfigError("mix_per", "applies to modality mixed")
+    if script_args.trainable not in TRAINABLE:
+        raise ConfigError("trainable", f"{script_args.trainable!r} is not one of {', '.join(TRAINABLE)}")
+    if script_args.trainable != "all" and model_args.use_peft:
+        raise ConfigError("trainable", f"{script_args.trainable} trains full weights; it does not combine with use_peft")
     if script_args.alignment_coef < 0:
         raise ConfigError("alignment_coef", f"must be >= 0, got {script_args.alignment_coef}")
     if script_args.alignment_coef and script_args.modality != "text":

@@ -89,6 +89,10 @@ def build_trainer(script_args, training_args, model_args, callbacks_enabled: boo
 
     train_dataset, source = build_train_dataset(script_args)
     model, processor = load_policy(model_args, training_args)
+    if script_args.trainable != "all":  # the optimizer then steps only what stays trainable
+        from models.trainable import set_trainable
+
+        set_trainable(model, script_args.trainable)
     peft_config = None
     if model_args.use_peft:
         from models.lora import lora_config_from_args

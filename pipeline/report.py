@@ -13,11 +13,13 @@ from pathlib import Path
 
 from pipeline.config import setting_key, warmup_is_mixed
 from pipeline.stages import Paths, describe, example_scores, game_start_baseline, sample_responses, trainer_log
-from pipeline.stats import mcnemar_exact, paired_outcomes, paired_scores, paired_wilcoxon
+from pipeline.stats import mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon
+from rewards.transcription import transcription_rate
 
 DOMAIN_NAMES = {"shell": "Shell Game", "chess": "Chess"}
 ACTION_WORDS = {"shell": "swaps", "chess": "moves"}
 EVAL_NAMES = ("base", "sft", "grpo")
+STAGE_WORDS = {"base": "base", "sft": "warm-up", "grpo": "GRPO"}
 STAGE_LABELS = {"base": "Tiny Gemma 3 (base, random weights)", "sft": "+ SFT warm-up {m}", "grpo": "+ GRPO {m}"}
 # Table 6.9 of the paper, 10 actions, chain-of-thought (percent, 95% half-width); chess is per-square accuracy.
 PAPER_ROWS = {
@@ -328,15 +330,43 @@ def significance(paths: Paths, domain: str, trained: str) -> dict:
                                               {k: _per_square(v) >= 1.0 for k, v in after.items()}))
         return {"grpo_vs_sft_p": test["p_value"],
                 "grpo_vs_sft": {**test, "setting": trained, "test": "McNemar exact (two-sided), paired by example"}}
-    square = paired_wilcoxon(*paired_scores({k: _per_square(v) for k, v in before.items()},
-                                            {k: _per_square(v) for k, v in after.items()}))
-    changed = paired_wilcoxon(*paired_scores({k: _changed_fraction(v) for k, v in before.items()},
-                                             {k: _changed_fraction(v) for k, v in after.items()}))
+    squares = paired_scores({k: _per_square(v) for k, v in before.items()},
+                            {k: _per_square(v) for k, v in after.items()})
+    changes = paired_scores({k: _changed_fraction(v) for k, v in before.items()},
+                            {k: _changed_fraction(v) for k, v in after.items()})
+    square, changed = paired_wilcoxon(*squares), paired_wilcoxon(*changes)
+    square_mean, changed_mean = paired_mean_test(*squares), paired_mean_test(*changes)
     return {"grpo_vs_sft_p": square["p_value"],
             "grpo_vs_sft": {**square, "setting": trained, "score": "per-example per-square accuracy"},
             "grpo_vs_sft_p_changed": changed["p_value"],
             "grpo_vs_sft_changed": {**changed, "setting": trained,
-                                    "score": "per-example changed-square accuracy (boards with a changed square)"}}
+                                    "score": "per-example changed-square accuracy (boards with a changed square)"},
+            "grpo_vs_sft_mean_p": square_mean["p_value"],
+            "grpo_vs_sft_mean_p_changed": changed_mean["p_value"],
+            "grpo_vs_sft_mean": {"per_square": square_mean, "changed_squares": changed_mean, "setting": trained}}
+
+
+def actions_read_right(paths: Paths, domain: str, modalities: list[str]) -> dict:
+    """Per modality and stage, the share of the actions that the answers restate right at their own step
+    (rewards.transcription): reading apart from tracking. None where no answer restates any."""
+    return {m: {stage: transcription_rate(sample_responses(paths, stage, f"{domain}-{m}", None), domain)
+                for stage in EVAL_NAMES} for m in modalities}
+
+
+def reading_line(read: dict, trained: str) -> str | None:
+    """One sentence of `actions_read_right`, or None where no stage's answers restate their actions."""
+    parts = []
+    for modality, stages in read.items():
+        if all(value is None for value in stages.values()):
+            continue
+        mark = "trained" if modality == trained else "held out"
+        cells = ", ".join(f"{STAGE_WORDS[stage]} {'-' if value is None else f'{100 * value:.1f}%'}"
+                          for stage, value in stages.items())
+        parts.append(f"{modality} actions ({mark}) {cells}")
+    if not parts:
+        return None
+    return ("Actions restated right at their own step (reading, apart from tracking the state through them; -: no "
+            "answer restates any): " + "; ".join(parts) + ".")
 
 
 def build_summary(config: dict, paths: Paths) -> dict:
@@ -352,6 +382,7 @@ def build_summary(config: dict, paths: Paths) -> dict:
         "setting": describe(config),
         "accuracy": {stage: {key: summaries[stage][key]["accuracy"] for key in keys} for stage in EVAL_NAMES},
         **significance(paths, domain, trained),
+        "actions_read_right": actions_read_right(paths, domain, config["evaluation"]["modalities"]),
     }
 
 
@@ -365,7 +396,14 @@ def significance_line(summary: dict, domain: str, trained: str) -> str:
             f"scores {square['improved']} better, {square['worsened']} worse, mean difference "
             f"{100 * square['mean_difference']:+.2f} points, p = {square['p_value']:.3g}; changed-square scores "
             f"({changed['count']} boards with a changed square) {changed['improved']} better, {changed['worsened']} "
-            f"worse, mean difference {100 * changed['mean_difference']:+.2f} points, p = {changed['p_value']:.3g}.")
+            f"worse, mean difference {100 * changed['mean_difference']:+.2f} points, p = {changed['p_value']:.3g}."
+            + _mean_test_clause(summary))
+
+
+def _mean_test_clause(summary: dict) -> str:
+    mean = summary["grpo_vs_sft_mean"]
+    return (f" The {mean['per_square']['test']}: p = {mean['per_square']['p_value']:.3g} per square, "
+            f"{mean['changed_squares']['p_value']:.3g} changed squares.")
 
 
 def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
@@ -398,9 +436,11 @@ def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
         if config["data"]["num_actions"] != 10:
             lines += [f"The paper's rows are at 10 moves; this run is at {config['data']['num_actions']} moves, so "
                       "its game-start baseline is higher and the two are not directly comparable.", ""]
+    reading = reading_line(summary["actions_read_right"], trained)
     lines += [
         significance_line(summary, domain, trained),
         "",
+        *([reading, ""] if reading else []),
         "The paper's rows are Gemma 3 4B IT trained with GRPO on the official data, shown for scale.",
         "",
         f"![accuracy]({figure.name})",

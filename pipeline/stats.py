@@ -1,5 +1,6 @@
-"""Paired comparisons of two evaluations of the same examples: McNemar's exact test (shell, right or wrong) and
-the Wilcoxon signed-rank test (chess, per-example scores in [0, 1])."""
+"""Paired comparisons of two evaluations of the same examples: McNemar's exact test (shell, right or wrong), and
+for chess's per-example scores in [0, 1] the Wilcoxon signed-rank test and a sign-flip permutation test of the
+mean difference."""
 
 from __future__ import annotations
 
@@ -55,6 +56,37 @@ def paired_wilcoxon(before: list[float], after: list[float]) -> dict:
         p_value = float(wilcoxon(differences, zero_method="wilcox", correction=False, method="approx").pvalue)
     return {"improved": improved, "worsened": worsened, "count": len(differences), "mean_difference": mean,
             "p_value": min(1.0, p_value), "test": WILCOXON}
+
+
+SIGN_FLIP = "paired sign-flip permutation test of the mean difference (two-sided, {resamples:,} resamples, seed {seed})"
+
+
+def paired_mean_test(before: list[float], after: list[float], resamples: int = 9999, seed: int = 0) -> dict:
+    """Two-sided permutation test of the mean paired difference: under the null hypothesis each example's two
+    scores are exchangeable, so each difference keeps its size and takes either sign.
+
+    The benchmark's accuracy is a mean over examples, and this tests that mean. Wilcoxon's signed-rank test asks
+    instead whether differences lean one way by rank: a change that turns a few invalid boards (0 on every square)
+    into good ones and costs many others a square moves the mean a lot and the ranks little, so the two can
+    disagree. Random resamples with a fixed seed, so a rerun gives the same p; p is at least 1 / (resamples + 1).
+    """
+    import numpy as np
+    from scipy.stats import permutation_test
+
+    if len(before) != len(after):
+        raise ValueError(f"paired scores differ in length: {len(before)} vs {len(after)}")
+    differences = np.asarray(after, dtype=float) - np.asarray(before, dtype=float)
+    mean = float(differences.mean()) if differences.size else 0.0
+    if not differences.any():
+        p_value = 1.0
+    else:
+        result = permutation_test((np.asarray(before, dtype=float), np.asarray(after, dtype=float)),
+                                  lambda x, y, axis: np.mean(y - x, axis=axis), permutation_type="samples",
+                                  vectorized=True, n_resamples=resamples, alternative="two-sided",
+                                  random_state=np.random.default_rng(seed))
+        p_value = float(result.pvalue)
+    return {"count": int(differences.size), "mean_difference": mean, "p_value": min(1.0, p_value),
+            "test": SIGN_FLIP.format(resamples=resamples, seed=seed)}
 
 
 def paired_scores(before: dict[str, float | None], after: dict[str, float | None]) -> tuple[list[float], list[float]]:

@@ -44,6 +44,9 @@ def domain_table(domain: str, summaries: dict, configs: dict) -> list[str]:
                 p = _p(summary.get("grpo_vs_sft_p"))
                 if domain == "chess":
                     p = f"{p} (per square), {_p(summary.get('grpo_vs_sft_p_changed'))} (changed)"
+                    if summary.get("grpo_vs_sft_mean_p") is not None:
+                        p += (f"; mean test {_p(summary['grpo_vs_sft_mean_p'])}, "
+                              f"{_p(summary.get('grpo_vs_sft_mean_p_changed'))}")
             label = _row_label(stage, trained, "perception" in config, warmup_is_mixed(config))
             lines.append(f"| {label} | {' | '.join(cells)} | {p} |")
     if domain == "chess":
@@ -215,7 +218,9 @@ def write_table(out: Path, summaries: dict, configs: dict) -> Path:
                       "baseline is higher, and the paper's chess rows are for scale only.", ""]
     lines += ["Significance: GRPO against its own warm-up on the same test examples of the trained modality; "
               "McNemar's exact test (two-sided) for shell, a Wilcoxon signed-rank test (two-sided, zero differences "
-              "dropped) on the per-example per-square and changed-square scores for chess.", ""]
+              "dropped) on the per-example per-square and changed-square scores for chess, and beside it (\"mean test\") "
+              "a paired sign-flip permutation test of the mean difference of the same scores, which is what the "
+              "accuracy averages.", ""]
     sentence = transfer_sentence(settings, configs)
     if sentence:
         lines += [sentence, ""]

@@ -58,6 +58,9 @@ class ScriptArguments(TrainingScriptArguments):
         default="accuracy", metadata={"help": "what stop_at_accuracy applies to: accuracy, or for chess also "
                                               "changed_square_accuracy (the squares the moves changed)"})
     stop_check_every: int = field(default=20, metadata={"help": "steps between stop_at_accuracy checks"})
+    stop_check_from: int = field(default=0, metadata={
+        "help": "no stop_at_accuracy check before this step (checks stay on multiples of stop_check_every): a "
+                "warm-up that cannot have learned yet spends no time decoding"})
     stop_check_examples: int = field(default=100, metadata={"help": "validation examples decoded per check"})
     stop_after_checks: int = field(default=1, metadata={
         "help": "consecutive checks at or above stop_at_accuracy before the warm-up stops (a perception warm-up "
@@ -120,6 +123,8 @@ class ScriptArguments(TrainingScriptArguments):
                                                      or self.task != "tracking"):
             raise UsageError(f"stop_check_modality must be text or image (tracking only), got "
                              f"{self.stop_check_modality!r}")
+        if self.stop_check_from < 0:
+            raise UsageError(f"stop_check_from must be >= 0, got {self.stop_check_from}")
         if (self.stop_check_every < 1 or self.stop_check_examples < 1 or self.stop_after_checks < 1
                 or self.stop_check_dense_every < 1):
             raise UsageError("stop_check_every, stop_check_examples, stop_after_checks and stop_check_dense_every "

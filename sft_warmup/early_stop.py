@@ -33,9 +33,9 @@ class AccuracyStop(TrainerCallback):
     def __init__(self, prompts: list[dict], targets: list, domain: str, processor, *, threshold: float,
                  every: int, max_new_tokens: int, output_dir: str, task: str = "tracking", metric: str = "accuracy",
                  after: int = 1, actions: list[list[str]] | None = None, dense_from: float | None = None,
-                 dense_every: int = 1):
+                 dense_every: int = 1, start: int = 0):
         self.prompts, self.targets, self.domain, self.processor = prompts, targets, domain, processor
-        self.dense_from, self.dense_every = dense_from, dense_every
+        self.dense_from, self.dense_every, self.start = dense_from, dense_every, start
         self.cadence: int | None = None  # steps between checks from here on; set at the first step of a run
         self.actions = actions
         self.task, self.metric, self.after = task, metric, after
@@ -73,7 +73,7 @@ class AccuracyStop(TrainerCallback):
                    processor, threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
                    max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir,
                    metric=script_args.stop_metric, after=script_args.stop_after_checks,
-                   actions=[list(row["actions"]) for row in selected], **cls._dense_args(script_args))
+                   actions=[list(row["actions"]) for row in selected], **cls._cadence_args(script_args))
 
     @classmethod
     def for_perception(cls, script_args, rows, processor, output_dir: str) -> AccuracyStop:
@@ -95,12 +95,13 @@ class AccuracyStop(TrainerCallback):
         return cls(prompts[:count], targets[:count], script_args.domain, processor,
                    threshold=script_args.stop_at_accuracy, every=script_args.stop_check_every,
                    max_new_tokens=script_args.stop_check_max_new_tokens, output_dir=output_dir, task="perception",
-                   after=script_args.stop_after_checks, **cls._dense_args(script_args))
+                   after=script_args.stop_after_checks, **cls._cadence_args(script_args))
 
     @staticmethod
-    def _dense_args(script_args) -> dict:
+    def _cadence_args(script_args) -> dict:
         return {"dense_from": getattr(script_args, "stop_check_dense_from", None),
-                "dense_every": getattr(script_args, "stop_check_dense_every", 1)}
+                "dense_every": getattr(script_args, "stop_check_dense_every", 1),
+                "start": getattr(script_args, "stop_check_from", 0)}
 
     def measure(self, model) -> dict:
         """The check's metrics: {"accuracy": ...} (chess: and "changed_square_accuracy"; with actions, the
@@ -168,7 +169,7 @@ class AccuracyStop(TrainerCallback):
         # after the same step (a process that trained on alone would wait forever for the others' gradients).
         if self.cadence is None:
             self.cadence = decide_on_main(self._logged_cadence)
-        if state.global_step % self.cadence:
+        if state.global_step < self.start or state.global_step % self.cadence:
             return
         metrics = decode_during_training(self.trainer, self.measure)  # the main process's figures, None elsewhere
         stop, self.cadence = decide_on_main(lambda: self._record(state.global_step, metrics))

@@ -57,6 +57,15 @@ def test_bad_modality_and_missing_mix_fraction(capsys, tmp_path):
     assert _fails(capsys, "--config", TINY, "--modality", "mixed").startswith("error: image_fraction:")
 
 
+def test_trainable_side_is_checked_before_anything_is_written(capsys, tmp_path):
+    out = tmp_path / "run"
+    line = _fails(capsys, "--config", TINY, "--trainable", "text", "--output_dir", str(out))
+    assert line.startswith("error: trainable:") and "'text'" in line
+    line = _fails(capsys, "--config", TINY, "--trainable", "language", "--use_peft", "true", "--output_dir", str(out))
+    assert line.startswith("error: trainable:") and "use_peft" in line
+    assert not out.exists()
+
+
 def test_missing_dataset_is_named(capsys, tmp_path, tiny_gemma3_dir):
     line = _fails(capsys, "--config", TINY, "--dataset_path", str(tmp_path / "absent"),
                   "--model_name_or_path", str(tiny_gemma3_dir),

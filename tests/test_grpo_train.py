@@ -159,3 +159,19 @@ def test_qlora_on_cpu_defers_the_base_evaluation_and_says_so(tmp_path, tiny_gemm
     assert "cross-modal evaluation at step 0 skipped: bitsandbytes" in result.stderr
     assert [(line["step"], line["modality"]) for line in _eval_lines(out)] == [(1, "text")]
     assert (out / "adapter" / "adapter_config.json").is_file() and (out / "model.safetensors").is_file()
+
+
+def test_language_only_grpo_leaves_every_vision_weight_as_it_was(tmp_path, tiny_gemma3_dir, shell_dataset_dir):
+    from models.trainable import is_vision_parameter
+
+    out = tmp_path / "run"
+    _run([sys.executable, TRAIN, "--config", _config("shell", "image"), "--output_dir", str(out),
+          "--model_name_or_path", str(tiny_gemma3_dir), "--dataset_path", str(shell_dataset_dir),
+          "--use_peft", "false", "--trainable", "language", "--max_steps", "1", "--cross_modal_eval", "false",
+          "--max_completion_length", "8"])
+    before, after = load_file(tiny_gemma3_dir / "model.safetensors"), load_file(out / "model.safetensors")
+    vision = [k for k in before if is_vision_parameter(k)]
+    language = [k for k in before if not is_vision_parameter(k)]
+    assert vision and language and before.keys() == after.keys()
+    assert all((before[k] == after[k]).all() for k in vision)
+    assert any(not (before[k] == after[k]).all() for k in language)

@@ -8,7 +8,7 @@ from scipy.stats import binomtest
 
 from pipeline.config import ConfigError, validate
 from pipeline.demo import main, run
-from pipeline.stats import mcnemar_exact, paired_outcomes, paired_scores, paired_wilcoxon
+from pipeline.stats import mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon
 
 
 def tiny_config(out_dir, model_dir) -> dict:
@@ -235,6 +235,21 @@ def test_wilcoxon_worked_cases():
         paired_wilcoxon([0.1], [0.1, 0.2])
 
 
+def test_mean_test_worked_cases():
+    # five examples all 0.1 better: of the 32 sign patterns only all-plus and all-minus reach |mean| 0.1 (exact)
+    assert paired_mean_test([0.5] * 5, [0.6] * 5)["p_value"] == pytest.approx(2 / 32)
+    assert paired_mean_test([0.5, 0.7], [0.5, 0.7]) == {**paired_mean_test([0.5, 0.7], [0.5, 0.7]), "p_value": 1.0}
+    # thirty invalid boards made good, seventy good boards two squares worse: the mean rises by 24.9 points,
+    # which the mean test sees and the signed ranks do not (the losses are many and rank low)
+    before, after = [0.0] * 30 + [1.0] * 70, [0.9] * 30 + [0.97] * 70
+    mean = paired_mean_test(before, after)
+    assert mean["mean_difference"] == pytest.approx(0.249) and mean["p_value"] < 0.001
+    assert paired_wilcoxon(before, after)["p_value"] > 0.5
+    assert paired_mean_test(before, after) == mean  # seeded: a rerun gives the same p
+    with pytest.raises(ValueError, match="differ in length"):
+        paired_mean_test([0.5], [0.5, 0.6])
+
+
 def test_paired_scores_leave_out_unscored_examples():
     before, after = paired_scores({"a": 0.5, "b": None, "c": 1.0}, {"c": 0.5, "a": 1.0, "b": 0.25})
     assert (before, after) == ([0.5, 1.0], [1.0, 0.5])
@@ -321,3 +336,27 @@ def test_trajectory_actions_generate_longer_games_than_the_prompts_use(tmp_path,
     config["data"]["trajectory_actions"] = 1
     with pytest.raises(ConfigError, match="data.trajectory_actions: 1 is fewer than data.num_actions"):
         validate(config)
+
+
+def test_the_report_says_how_many_actions_each_stage_read_right(tmp_path):
+    from pipeline.report import actions_read_right, reading_line
+    from pipeline.stages import Paths
+
+    paths = Paths(tmp_path / "run")
+    answers = {"base": ["", ""], "sft": ["e2e4 P: ...\ne7e5 p: ...", "d2d4 P: ...\ne7e6 p: ..."],
+               "grpo": ["e2e4 P: ...\ne7e6 p: ...", "d2d4 P: ...\nd7d5 p: ..."]}
+    for stage, responses in answers.items():
+        folder = paths.eval_dir(stage) / "responses"
+        folder.mkdir(parents=True)
+        for modality in ("text", "image"):
+            lines = [json.dumps({"index": i, "example_id": f"ex{i}", "target": "x", "initial_state": "y",
+                                 "actions": actions, "response": response if modality == "image" else "",
+                                 "scores": {"accuracy": 0.5}})
+                     for i, (actions, response) in enumerate(zip([["e2e4", "e7e5"], ["d2d4", "d7d5"]], responses))]
+            (folder / f"chess-{modality}.jsonl").write_text("\n".join(lines) + "\n")
+    read = actions_read_right(paths, "chess", ["text", "image"])
+    assert read["image"] == {"base": None, "sft": 0.75, "grpo": 0.75}
+    assert read["text"] == {"base": None, "sft": None, "grpo": None}
+    line = reading_line(read, "image")
+    assert "image actions (trained) base -, warm-up 75.0%, GRPO 75.0%" in line and "text actions" not in line
+    assert reading_line(read | {"image": read["text"]}, "image") is None

@@ -39,6 +39,7 @@ def test_curriculum_demonstrations_end_at_their_own_length_and_score_one(shell_d
     ("stop_at_accuracy", 1.5, "stop_at_accuracy"), ("stop_check_every", 0, "stop_check_every"),
     ("stop_after_checks", 0, "stop_after_checks"), ("stop_check_dense_every", 0, "stop_check_dense_every"),
     ("stop_check_dense_from", 0.5, "stop_check_dense_from"),  # without stop_at_accuracy: nothing to be near
+    ("stop_check_from", -5, "stop_check_from"),
 ])
 def test_bad_curriculum_or_stop_settings_name_the_field(field, value, message):
     args = ScriptArguments(dataset_path="data/x", num_actions=10, **{field: value})
@@ -217,3 +218,15 @@ def test_without_a_dense_setting_the_checks_keep_their_cadence(shell_dataset_dir
         stop.on_step_end(None, SimpleNamespace(global_step=step, is_world_process_zero=True),
                          SimpleNamespace(should_training_stop=False), model=None)
     assert _checked_steps(tmp_path) == [5, 10, 15, 20]
+
+
+def test_no_check_before_stop_check_from_and_the_cadence_after_it_is_kept(shell_dataset_dir, tiny_gemma3_dir,
+                                                                          tmp_path):
+    from transformers import AutoModelForImageTextToText
+
+    model = AutoModelForImageTextToText.from_pretrained(tiny_gemma3_dir)
+    stop = _scripted(_stop(shell_dataset_dir, tmp_path, 0.8, model=model, stop_check_from=12), [0.75] * 3)
+    for step in range(1, 26):
+        stop.on_step_end(None, SimpleNamespace(global_step=step, is_world_process_zero=True),
+                         SimpleNamespace(should_training_stop=False), model=None)
+    assert _checked_steps(tmp_path) == [15, 20, 25]
