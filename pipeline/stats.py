@@ -68,7 +68,8 @@ def paired_mean_test(before: list[float], after: list[float], resamples: int = 9
     The benchmark's accuracy is a mean over examples, and this tests that mean. Wilcoxon's signed-rank test asks
     instead whether differences lean one way by rank: a change that turns a few invalid boards (0 on every square)
     into good ones and costs many others a square moves the mean a lot and the ranks little, so the two can
-    disagree. Random resamples with a fixed seed, so a rerun gives the same p; p is at least 1 / (resamples + 1).
+    disagree. Random resamples with a fixed seed, so a rerun gives the same p; two-sided, p is at least
+    2 / (resamples + 1) (exact enumeration where the sign patterns are fewer than the resamples).
     """
     import numpy as np
     from scipy.stats import permutation_test
