@@ -76,14 +76,15 @@ def paired_mean_test(before: list[float], after: list[float], resamples: int = 9
 
     if len(before) != len(after):
         raise ValueError(f"paired scores differ in length: {len(before)} vs {len(after)}")
-    differences = np.asarray(after, dtype=float) - np.asarray(before, dtype=float)
+    before, after = np.asarray(before, dtype=float), np.asarray(after, dtype=float)
+    differences = after - before
     mean = float(differences.mean()) if differences.size else 0.0
     if not differences.any():
         p_value = 1.0
     else:
-        result = permutation_test((np.asarray(before, dtype=float), np.asarray(after, dtype=float)),
-                                  lambda x, y, axis: np.mean(y - x, axis=axis), permutation_type="samples",
-                                  vectorized=True, n_resamples=resamples, alternative="two-sided",
+        result = permutation_test((before, after), lambda x, y, axis: np.mean(y - x, axis=axis),
+                                  permutation_type="samples", vectorized=True, n_resamples=resamples,
+                                  alternative="two-sided",
                                   random_state=np.random.default_rng(seed))
         p_value = float(result.pvalue)
     return {"count": int(differences.size), "mean_difference": mean, "p_value": min(1.0, p_value),
