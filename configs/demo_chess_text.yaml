@@ -2,9 +2,9 @@
 # reward, on a random-weight tiny Gemma 3; image actions held out.
 output_dir: runs/demo_chess_text
 seed: 0
-num_threads: 1             # the run measured to reach the targets (83.9% -> 93.6% per square, 891 s beside another job);
-                           # at two threads, alone, the same recipe gave 80.9% -> 88.8% (below the 90.9% game start,
-                           # p = 0.028) in 515 s: the result hinges on the floating-point path, as on a seed
+num_threads: 1             # seeds 0-2 meet the targets at one thread (README); at two threads, alone, seed 1 ends
+                           # below the 90.9% game start (80.1% -> 90.2% per square, 540 s; seeds 0 and 2 meet them):
+                           # the result hinges on the floating-point path, as on a seed
 domain: chess
 trained_modality: text
 
@@ -64,15 +64,17 @@ grpo:
   learning_rate: 5.0e-5
   lr_scheduler_type: constant
   warmup_steps: 0
-  per_device_train_batch_size: 32
+  per_device_train_batch_size: 64   # 8 prompts x 8 completions a step: at 4 prompts a step (32) GRPO met the targets
+                                   # at seed 0 only (seed 1 88.2% per square, seed 2 88.0%, a loss), and at 80 steps
+                                   # of 4 prompts, as many prompts in all, still at seed 0 only (README)
   gradient_accumulation_steps: 1
   num_generations: 8
   max_steps: 40
   beta: 0.0
   loss_type: dapo
   scale_rewards: group
-  temperature: 0.7          # as the shell recipe; at 1.0 GRPO mostly cut invalid answers: changed squares 74% -> 77%,
-                           # p = 0.29 (0.7: 74% -> 81%, p = 7e-6)
+  temperature: 0.7          # as the shell recipe; at 1.0 (4 prompts a step) GRPO mostly cut invalid answers: changed
+                           # squares 74% -> 77%, p = 0.29 (0.7: 74% -> 81%, p = 7e-6)
   top_p: 1.0
   top_k: 0
   max_completion_length: 200
