@@ -55,11 +55,11 @@ def decode_seconds(model, processor, rows: list[dict], moves: int, budget: int, 
 
 
 def step_seconds(stage: dict, folder: str, moves: int, steps: int) -> float:
-    from bench.gradient_checkpointing_bench import train_once
+    from bench.sft_steps import train_once
 
     # room for the longer prompt and answer (a text move and its `update` step take well under 96 tokens)
     longer = {**stage, "num_actions": moves, "max_length": max(stage.get("max_length", 512), 96 * moves + 256)}
-    per_step, _ = train_once(longer, folder, False, steps)
+    per_step, _ = train_once(longer, folder, steps, gradient_checkpointing=False)
     return per_step
 
 

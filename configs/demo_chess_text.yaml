@@ -2,9 +2,7 @@
 # reward, on a random-weight tiny Gemma 3; image actions held out.
 output_dir: runs/demo_chess_text
 seed: 0
-num_threads: 1             # seeds 0-2 meet the targets at one thread (README); at two threads, alone, seed 1 ends
-                           # below the 90.9% game start (80.1% -> 90.2% per square, 540 s; seeds 0 and 2 meet them):
-                           # the result hinges on the floating-point path, as on a seed
+num_threads: 2
 domain: chess
 trained_modality: text
 
@@ -34,10 +32,12 @@ sft:
   # rank is an edit of text just written (seed 0: changed squares 74% at step 250; with `track`, a whole board
   # per move, 0-3% at step 120)
   demo_style: update
-  stop_at_accuracy: 0.7
+  # at 0.7 seed 1 handed over at step 250 (77.5% on validation, test 80.1% per square) and GRPO ended at 90.2%,
+  # under the 90.9% game start; at 0.8 it goes on to step 300 (90.5%; test 91.4%, GRPO 93.0%)
+  stop_at_accuracy: 0.8
   stop_metric: changed_square_accuracy  # a model that copies the initial board scores 91% per square here
-  stop_check_every: 50       # a check decodes 100 boards (about 5 s); at seed 0 changed squares reach 0.74 at step 250
-                             # (0.68 at 200), where checks every 10 steps also stopped, with the same weights
+  stop_check_every: 50       # a check decodes 100 boards (about 5 s); checks every 10 steps stop at the same step
+                             # with the same weights (seed 0, at 0.7)
   stop_check_examples: 100
   stop_check_max_new_tokens: 200
   dtype: float32

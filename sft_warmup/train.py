@@ -110,11 +110,16 @@ def build_trainer(script_args, training_args, model_args, dataset_path: str | No
     from trl import SFTTrainer
 
     from models.lora import lora_config_from_args
+    from sft_warmup.lengths import LENGTH_SAMPLERS, with_lengths
     from sft_warmup.self_distill import kept_answers
     from training.optim import optimizer_cls_and_kwargs
     from training.weight_change import WeightChangeCallback
 
     records = None
+    grouped = training_args.train_sampling_strategy in LENGTH_SAMPLERS
+    if grouped and training_args.remove_unused_columns:
+        raise UsageError(f"train_sampling_strategy {training_args.train_sampling_strategy} reads each example's "
+                         "length from a column that TRL drops: set remove_unused_columns: false")
     if script_args.targets == "self_text":  # the targets come from the model itself: load it first
         model, processor = load_model(model_args, training_args)
         records = own_answers(script_args, training_args, model_args, model, processor, dataset_path)
@@ -122,6 +127,8 @@ def build_trainer(script_args, training_args, model_args, dataset_path: str | No
     else:
         dataset = build_dataset(script_args, dataset_path, seed=training_args.seed)
         model, processor = load_model(model_args, training_args)
+    if grouped and training_args.length_column_name not in dataset.column_names:
+        dataset = with_lengths(dataset, processor, training_args.length_column_name)
     if script_args.trainable != "all":
         from models.trainable import set_trainable
 

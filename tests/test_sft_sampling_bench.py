@@ -1,0 +1,41 @@
+"""The SFT sampling bench: it times both samplers on a mixed warm-up, and refuses what it cannot use."""
+
+import importlib
+import sys
+
+import pytest
+import yaml
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return importlib.import_module("bench.sft_sampling_bench")
+
+
+def _main(bench, monkeypatch, *args):
+    monkeypatch.setattr(sys, "argv", ["sft_sampling_bench.py", *args])
+    return bench.main()
+
+
+def test_a_missing_or_single_modality_stage_is_refused_in_one_line(bench, monkeypatch, tmp_path):
+    with pytest.raises(SystemExit, match=r"^error: .* not found: run the recipe's pipeline first"):
+        _main(bench, monkeypatch, "--stage-config", str(tmp_path / "sft.yaml"))
+    (tmp_path / "sft.yaml").write_text(yaml.safe_dump({"domain": "chess", "modality": "text"}))
+    with pytest.raises(SystemExit, match=r"^error: .* trains on one modality \(text\)"):
+        _main(bench, monkeypatch, "--stage-config", str(tmp_path / "sft.yaml"))
+
+
+@pytest.mark.slow
+def test_it_prints_both_samplers_and_their_ratio(bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir,
+                                                 tmp_path):
+    stage = yaml.safe_load(open("configs/sft_shell_text_tiny.yaml"))
+    stage.update(model_name_or_path=str(tiny_gemma3_dir), dataset_path=str(shell_dataset_dir), num_actions=4,
+                 num_demonstrations=36, per_device_train_batch_size=2, image_size=112, stop_at_accuracy=None,
+                 modality="mixed", image_fraction=0.5, mix_per="trajectory")
+    path = tmp_path / "sft.yaml"
+    path.write_text(yaml.safe_dump(stage))
+    assert _main(bench, monkeypatch, "--stage-config", str(path), "--steps", "2", "--rounds", "1",
+                 "--num-threads", "1") == 0
+    out = capsys.readouterr().out
+    assert "shuffled batches (mixed)" in out and "grouped by length (one modality)" in out
+    assert "shuffled / grouped: " in out and out.rstrip().endswith("x")
