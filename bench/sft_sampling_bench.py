@@ -7,7 +7,8 @@ image ones; grouped, the batches are of one modality, which changes what the war
 its speed.
 
     python bench/sft_sampling_bench.py [--stage-config runs/demo_chess_image/stage_configs/sft.yaml
-                                        --steps 30 --rounds 2 --num-threads 2]
+                                        --steps S --rounds 2 --num-threads 2]
+(steps: two of the length-grouped sampler's mega-batches unless given)
 """
 
 from __future__ import annotations
@@ -23,12 +24,19 @@ from bench.sft_steps import alternating, load_stage, stage_parser, train_once  #
 STRATEGIES = ("random", "group_by_length")
 
 
+def mega_batch(examples: int, batch_size: int) -> int:
+    """Batches in one of transformers' length-sorted mega-batches (`get_length_grouped_indices`): the long
+    batches of each come first, so only whole mega-batches time both modalities in their proportions."""
+    return max(1, min(examples // (batch_size * 4), 50))
+
+
 def main() -> int:
-    args = stage_parser(__doc__.splitlines()[0], steps=30).parse_args()
+    args = stage_parser(__doc__.splitlines()[0], steps=None).parse_args()
     stage = load_stage(args.stage_config)
     if stage.get("modality") != "mixed":
         raise SystemExit(f"error: {args.stage_config} trains on one modality ({stage.get('modality')}): "
                          "its batches pad little either way")
+    args.steps = args.steps or 2 * mega_batch(stage["num_demonstrations"], stage["per_device_train_batch_size"])
     import torch
 
     torch.set_num_threads(args.num_threads)

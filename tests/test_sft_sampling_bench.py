@@ -25,6 +25,18 @@ def test_a_missing_or_single_modality_stage_is_refused_in_one_line(bench, monkey
         _main(bench, monkeypatch, "--stage-config", str(tmp_path / "sft.yaml"))
 
 
+def test_it_times_whole_mega_batches_of_the_length_grouped_sampler(bench):
+    from transformers.trainer_pt_utils import get_length_grouped_indices
+
+    lengths = [100] * 1250 + [300] * 1250
+    order = get_length_grouped_indices(lengths, 32)
+    size = bench.mega_batch(2500, 32) * 32
+    assert bench.mega_batch(2500, 32) == 19 and bench.mega_batch(10, 32) == 1
+    for start in range(0, len(order) - size, size):  # each mega-batch sorted long to short, the next one again
+        chunk = [lengths[i] for i in order[start:start + size]]
+        assert chunk == sorted(chunk, reverse=True) or start == 0
+
+
 @pytest.mark.slow
 def test_it_prints_both_samplers_and_their_ratio(bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir,
                                                  tmp_path):
@@ -34,8 +46,8 @@ def test_it_prints_both_samplers_and_their_ratio(bench, monkeypatch, capsys, tin
                  modality="mixed", image_fraction=0.5, mix_per="trajectory")
     path = tmp_path / "sft.yaml"
     path.write_text(yaml.safe_dump(stage))
-    assert _main(bench, monkeypatch, "--stage-config", str(path), "--steps", "2", "--rounds", "1",
-                 "--num-threads", "1") == 0
+    assert _main(bench, monkeypatch, "--stage-config", str(path), "--rounds", "1", "--num-threads", "1") == 0
     out = capsys.readouterr().out
+    assert ": 8 steps x 1 rounds" in out  # two mega-batches of min(36 // (2 * 4), 50) = 4 batches
     assert "shuffled batches (mixed)" in out and "grouped by length (one modality)" in out
     assert "shuffled / grouped: " in out and out.rstrip().endswith("x")
