@@ -127,7 +127,7 @@ def build_trainer(script_args, training_args, model_args, dataset_path: str | No
     else:
         dataset = build_dataset(script_args, dataset_path, seed=training_args.seed)
         model, processor = load_model(model_args, training_args)
-    if grouped and training_args.length_column_name not in dataset.column_names:
+    if grouped:
         dataset = with_lengths(dataset, processor, training_args.length_column_name)
     if script_args.trainable != "all":
         from models.trainable import set_trainable
