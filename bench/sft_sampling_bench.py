@@ -1,10 +1,11 @@
-"""What length-grouped batches save a mixed text-and-image warm-up, side by side in one run.
+"""What batches of one modality save a mixed text-and-image warm-up, side by side in one run.
 
-Trains the same SFT stage (a stage config the demo pipeline wrote) for a few steps with shuffled batches and with
-`train_sampling_strategy: group_by_length`, alternating rounds so that machine load drifts hit both alike, and
-prints the seconds per step and their ratio. In a mixed batch every text trajectory is padded to the length of the
-image ones; grouped, the batches are of one modality, which changes what the warm-up learns (README), not only
-its speed.
+Trains the same SFT stage (a stage config the demo pipeline wrote) for a few steps three ways: shuffled mixed
+batches, batches grouped by length (`train_sampling_strategy: group_by_length`) and batches of one modality taking
+turns (`modality_batches: true`), alternating rounds so that machine load drifts hit all alike, and prints the
+seconds per step and the ratios to shuffled. In a mixed batch every text trajectory is padded to the length of the
+image ones. Grouped, about ten batches of one modality come in a row, which changes what the warm-up learns
+(README), not only its speed; modality batches take turns step by step.
 
     python bench/sft_sampling_bench.py [--stage-config runs/demo_chess_image/stage_configs/sft.yaml
                                         --steps S --rounds 2 --num-threads 2]
@@ -21,7 +22,12 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from bench.sft_steps import alternating, load_stage, stage_parser, train_once  # noqa: E402
 
-STRATEGIES = ("random", "group_by_length")
+VARIANTS = {
+    "shuffled batches (mixed)": {"modality_batches": False},
+    "grouped by length (runs of one modality)": {"train_sampling_strategy": "group_by_length",
+                                                 "remove_unused_columns": False, "modality_batches": False},
+    "modality batches (taking turns)": {"modality_batches": True},
+}
 
 
 def mega_batch(examples: int, batch_size: int) -> int:
@@ -36,21 +42,24 @@ def main() -> int:
     if stage.get("modality") != "mixed":
         raise SystemExit(f"error: {args.stage_config} trains on one modality ({stage.get('modality')}): "
                          "its batches pad little either way")
+    if stage.get("mix_per") != "trajectory":
+        raise SystemExit(f"error: {args.stage_config} mixes per action ({stage.get('mix_per', 'action')}): "
+                         "no example is of one modality")
     args.steps = args.steps or 2 * mega_batch(stage["num_demonstrations"], stage["per_device_train_batch_size"])
     import torch
 
     torch.set_num_threads(args.num_threads)
-    seconds = {strategy: [] for strategy in STRATEGIES}
+    seconds = {name: [] for name in VARIANTS}
     with tempfile.TemporaryDirectory() as scratch:
-        for round_, strategy in alternating(args.rounds, STRATEGIES):
-            per_step, _ = train_once(stage, os.path.join(scratch, f"{strategy}{round_}"), args.steps,
-                                     train_sampling_strategy=strategy, remove_unused_columns=False)
-            seconds[strategy].append(per_step)
-    shuffled, grouped = min(seconds["random"]), min(seconds["group_by_length"])
+        for round_, name in alternating(args.rounds, tuple(VARIANTS)):
+            per_step, _ = train_once(stage, os.path.join(scratch, f"v{list(VARIANTS).index(name)}r{round_}"),
+                                     args.steps, **VARIANTS[name])
+            seconds[name].append(per_step)
+    best = {name: min(values) for name, values in seconds.items()}
+    shuffled = best["shuffled batches (mixed)"]
     print(f"{args.stage_config}: {args.steps} steps x {args.rounds} rounds, {args.num_threads} threads")
-    for label, per_step in (("shuffled batches (mixed)", shuffled), ("grouped by length (one modality)", grouped)):
-        print(f"{label:32}: {per_step:.3f} s/step (best round)")
-    print(f"shuffled / grouped: {shuffled / grouped:.2f}x")
+    for name, per_step in best.items():
+        print(f"{name:42}: {per_step:.3f} s/step (best round), shuffled / this: {shuffled / per_step:.2f}x")
     return 0
 
 

@@ -27,6 +27,10 @@ class ScriptArguments(TrainingScriptArguments):
     mix_per: str = field(default="action", metadata={
         "help": "with modality mixed: action (each action an image with probability image_fraction) or trajectory "
                 "(each trajectory all images with probability image_fraction, else all text)"})
+    modality_batches: bool = field(default=False, metadata={
+        "help": "with mix_per trajectory: each batch all text or all image trajectories, the two kinds of batch "
+                "spread evenly through training, so that text trajectories are not padded to image length "
+                "(sft_warmup.modality_batches; needs max_steps, not with a length-grouped sampler)"})
     targets: str = field(default="demonstrations", metadata={
         "help": "demonstrations (synthetic step-by-step answers) or self_text (cross-modal self-distillation: the "
                 "starting model's own greedy answers to the text prompts of the same trajectories, kept where "
@@ -89,6 +93,9 @@ class ScriptArguments(TrainingScriptArguments):
             raise UsageError(f"mix_per must be one of {', '.join(MIX_UNITS)}, got {self.mix_per!r}")
         if self.mix_per != "action" and self.modality != "mixed":
             raise UsageError("mix_per applies to modality mixed")
+        if self.modality_batches and (self.modality != "mixed" or self.mix_per != "trajectory"):
+            raise UsageError("modality_batches needs modality mixed with mix_per trajectory (whole trajectories "
+                             "of one modality)")
         if self.targets not in TARGETS:
             raise UsageError(f"targets must be one of {', '.join(TARGETS)}, got {self.targets!r}")
         if self.targets == "self_text" and self.task != "tracking":

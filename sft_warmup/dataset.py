@@ -10,6 +10,7 @@ import hashlib
 from typing import Iterable
 
 import datasets
+import pyarrow.compute
 
 from data_gen.mixing import row_modality
 from data_gen.prompts import DEFAULT_STYLE, build_prompt, image_mask
@@ -57,6 +58,12 @@ def sft_example(row: dict, domain: str, demo_style: str = DEFAULT_DEMO_STYLE, mo
         "initial_state": row["initial_state"],
         "final_state": row["final_state"],
     }
+
+
+def image_counts(dataset: datasets.Dataset) -> list[int]:
+    """How many images each example of an SFT dataset has, counted from the Arrow column without decoding one."""
+    images = dataset.select_columns(["images"]).with_format("arrow")[:]["images"]
+    return pyarrow.compute.list_value_length(images).fill_null(0).to_pylist()
 
 
 class EncodedImages:

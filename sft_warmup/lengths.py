@@ -10,7 +10,8 @@ changes what the warm-up learns, not only its speed: README).
 from __future__ import annotations
 
 import datasets
-import pyarrow.compute
+
+from sft_warmup.dataset import image_counts
 
 LENGTH_SAMPLERS = ("group_by_length", "batch_rebalance")
 
@@ -33,11 +34,10 @@ def with_lengths(dataset: datasets.Dataset, processor, column: str = "length") -
     example that has any; every example of a recipe draws its images at one size)."""
     if column in dataset.column_names:
         raise ValueError(f"the SFT dataset already has a {column!r} column")
-    images = dataset.select_columns(["images"]).with_format("arrow")[:]["images"]  # counted, not decoded
-    image_counts = pyarrow.compute.list_value_length(images).fill_null(0).to_pylist()
-    first = next((i for i, count in enumerate(image_counts) if count), None)
+    counts_of_images = image_counts(dataset)
+    first = next((i for i, count in enumerate(counts_of_images) if count), None)
     per_image = tokens_per_image(processor, dataset[first]) if first is not None else 0
     texts = [_text(processor, {"prompt": p, "completion": c})
              for p, c in zip(dataset["prompt"], dataset["completion"])]
     counts = processor.tokenizer(texts)["input_ids"]
-    return dataset.add_column(column, [len(ids) + per_image * n for ids, n in zip(counts, image_counts)])
+    return dataset.add_column(column, [len(ids) + per_image * n for ids, n in zip(counts, counts_of_images)])

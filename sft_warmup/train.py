@@ -105,6 +105,19 @@ def own_answers(script_args, training_args, model_args, model, processor, datase
                             progress=not training_args.disable_tqdm)
 
 
+def in_modality_batches(dataset, training_args):
+    """The dataset in sft_warmup.modality_batches' order for every batch of the run, read in that order."""
+    from sft_warmup.modality_batches import by_modality
+
+    batches = training_args.max_steps * training_args.gradient_accumulation_steps * training_args.world_size
+    try:
+        ordered = by_modality(dataset, training_args.per_device_train_batch_size, batches, training_args.seed)
+    except ValueError as error:
+        raise UsageError(one_line(error)) from None
+    training_args.train_sampling_strategy = "sequential"
+    return ordered
+
+
 def build_trainer(script_args, training_args, model_args, dataset_path: str | None):
     """Everything up to `trainer.train()`: returns (trainer, train_dataset, self_text records or None)."""
     from trl import SFTTrainer
@@ -117,6 +130,11 @@ def build_trainer(script_args, training_args, model_args, dataset_path: str | No
 
     records = None
     grouped = training_args.train_sampling_strategy in LENGTH_SAMPLERS
+    if script_args.modality_batches and training_args.train_sampling_strategy != "random":
+        raise UsageError(f"modality_batches lays out its own batch order: leave train_sampling_strategy "
+                         f"unset, got {training_args.train_sampling_strategy}")
+    if script_args.modality_batches and training_args.max_steps < 1:
+        raise UsageError("modality_batches lays out a fixed number of steps: set max_steps")
     if grouped and training_args.remove_unused_columns:
         raise UsageError(f"train_sampling_strategy {training_args.train_sampling_strategy} reads each example's "
                          "length from a column that TRL drops: set remove_unused_columns: false")
@@ -129,6 +147,8 @@ def build_trainer(script_args, training_args, model_args, dataset_path: str | No
         model, processor = load_model(model_args, training_args)
     if grouped:
         dataset = with_lengths(dataset, processor, training_args.length_column_name)
+    if script_args.modality_batches:
+        dataset = in_modality_batches(dataset, training_args)
     if script_args.trainable != "all":
         from models.trainable import set_trainable
 

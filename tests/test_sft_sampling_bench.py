@@ -1,4 +1,4 @@
-"""The SFT sampling bench: it times both samplers on a mixed warm-up, and refuses what it cannot use."""
+"""The SFT sampling bench: it times three batch orders of a mixed warm-up, and refuses what it cannot use."""
 
 import importlib
 import sys
@@ -23,6 +23,9 @@ def test_a_missing_or_single_modality_stage_is_refused_in_one_line(bench, monkey
     (tmp_path / "sft.yaml").write_text(yaml.safe_dump({"domain": "chess", "modality": "text"}))
     with pytest.raises(SystemExit, match=r"^error: .* trains on one modality \(text\)"):
         _main(bench, monkeypatch, "--stage-config", str(tmp_path / "sft.yaml"))
+    (tmp_path / "sft.yaml").write_text(yaml.safe_dump({"domain": "chess", "modality": "mixed", "mix_per": "action"}))
+    with pytest.raises(SystemExit, match=r"^error: .* mixes per action \(action\)"):
+        _main(bench, monkeypatch, "--stage-config", str(tmp_path / "sft.yaml"))
 
 
 def test_it_times_whole_mega_batches_of_the_length_grouped_sampler(bench):
@@ -38,8 +41,8 @@ def test_it_times_whole_mega_batches_of_the_length_grouped_sampler(bench):
 
 
 @pytest.mark.slow
-def test_it_prints_both_samplers_and_their_ratio(bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir,
-                                                 tmp_path):
+def test_it_prints_the_three_batch_orders_and_their_ratios(bench, monkeypatch, capsys, tiny_gemma3_dir,
+                                                           shell_dataset_dir, tmp_path):
     stage = yaml.safe_load(open("configs/sft_shell_text_tiny.yaml"))
     stage.update(model_name_or_path=str(tiny_gemma3_dir), dataset_path=str(shell_dataset_dir), num_actions=4,
                  num_demonstrations=36, per_device_train_batch_size=2, image_size=112, stop_at_accuracy=None,
@@ -49,5 +52,6 @@ def test_it_prints_both_samplers_and_their_ratio(bench, monkeypatch, capsys, tin
     assert _main(bench, monkeypatch, "--stage-config", str(path), "--rounds", "1", "--num-threads", "1") == 0
     out = capsys.readouterr().out
     assert ": 8 steps x 1 rounds" in out  # two mega-batches of min(36 // (2 * 4), 50) = 4 batches
-    assert "shuffled batches (mixed)" in out and "grouped by length (one modality)" in out
-    assert "shuffled / grouped: " in out and out.rstrip().endswith("x")
+    lines = [line for line in out.splitlines() if "s/step (best round), shuffled / this: " in line]
+    assert [line.split(":")[0].strip() for line in lines] == list(bench.VARIANTS)
+    assert lines[0].endswith("1.00x") and all(line.endswith("x") for line in lines)
