@@ -147,8 +147,30 @@ def setting_key(config: dict) -> str:
     return f"{config['domain']}-{config['trained_modality']}"
 
 
-def load_config(path: str | Path, overrides: dict | None = None) -> dict:
-    """The recipe at `path`, with top-level `overrides` (such as seed or output_dir) applied, checked."""
+def apply_settings(config: dict, settings: list[str]) -> dict:
+    """`config` with each `section.key=value` of `settings` set (the value read as YAML): a recipe's variant
+    from the command line, checked as the recipe is."""
+    for setting in settings:
+        dotted, equals, text = setting.partition("=")
+        keys = dotted.split(".")
+        if not equals or not all(keys):
+            raise ConfigError(f"config: --set wants section.key=value, got {setting!r}")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f"config: --set {dotted}: {text!r} is not a YAML value") from None
+        section = config
+        for key in keys[:-1]:
+            section = section.setdefault(key, {})
+            if not isinstance(section, dict):
+                raise ConfigError(f"config: --set {dotted}: {key} is not a section of the recipe")
+        section[keys[-1]] = value
+    return config
+
+
+def load_config(path: str | Path, overrides: dict | None = None, settings: list[str] | None = None) -> dict:
+    """The recipe at `path`, with top-level `overrides` (such as seed or output_dir) and `section.key=value`
+    `settings` applied, checked."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config: no such file {path}")
@@ -158,4 +180,6 @@ def load_config(path: str | Path, overrides: dict | None = None) -> dict:
         raise ConfigError(f"config: {path} is not valid YAML ({str(error).splitlines()[0]})") from None
     if isinstance(config, dict) and overrides:
         config.update({key: value for key, value in overrides.items() if value is not None})
+    if isinstance(config, dict) and settings:
+        apply_settings(config, settings)
     return validate(config)

@@ -32,6 +32,8 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("--force", action="store_true", help="redo every stage")
     parser.add_argument("--seed", type=int, help="override the recipe's seed (data, model and training)")
     add_output_dir(parser, help="override the recipe's output_dir")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", dest="settings",
+                        help="set one recipe value (YAML), e.g. --set sft.modality_batches=true; repeatable")
     return parser
 
 
@@ -157,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         args = build_parser().parse_args(argv)
-        config = load_config(args.config, {"seed": args.seed, "output_dir": args.output_dir})
+        config = load_config(args.config, {"seed": args.seed, "output_dir": args.output_dir}, args.settings)
     except (ConfigError, UsageError) as error:
         return report_error(error)
     try:

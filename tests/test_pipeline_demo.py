@@ -290,6 +290,25 @@ def test_cli_overrides_seed_and_output_dir(tmp_path):
     assert main(["--config", str(path), "--seed", "x"]) == 2  # argparse's complaint, as one error line
 
 
+def test_cli_sets_recipe_values_by_section_and_refuses_bad_ones_in_one_line(tmp_path, capsys):
+    from pipeline.config import load_config
+
+    path = tmp_path / "recipe.yaml"
+    path.write_text(yaml.safe_dump(tiny_config(tmp_path / "run", tmp_path / "model")))
+    config = load_config(path, settings=["grpo.max_steps=7", "sft.learning_rate=2.0e-4", "evaluation.limit=6"])
+    assert config["grpo"]["max_steps"] == 7 and config["sft"]["learning_rate"] == 2.0e-4
+    assert config["evaluation"]["limit"] == 6 and yaml.safe_load(path.read_text())["grpo"]["max_steps"] != 7
+    for setting, message in (("grpo.max_steps", "wants section.key=value"), ("grpo.=3", "wants section.key=value"),
+                             ("seed.x=1", "seed is not a section"), ("grpo.max_steps=[1", "not a YAML value"),
+                             ("domain=go", "domain")):
+        with pytest.raises(ConfigError, match=message):
+            load_config(path, settings=[setting])
+    capsys.readouterr()
+    assert main(["--config", str(path), "--set", "seed.x=1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and not (tmp_path / "run").exists()
+
+
 def test_perception_stage_runs_before_the_warm_up(tmp_path, tiny_gemma3_dir):
     config = tiny_config(tmp_path / "run", tiny_gemma3_dir)
     config["trained_modality"] = "image"
