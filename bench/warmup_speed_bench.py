@@ -1,0 +1,101 @@
+"""What fewer image tokens and bfloat16 autocast save a warm-up step, side by side in one run.
+
+Trains the SFT stage a pipeline run wrote for a few steps in each variant: the run's tiny model rebuilt at each
+image-token count (`--tokens`, same family, size, image size and seed), in float32 or under bfloat16 autocast
+(`bf16: true`; the weights and the optimizer stay float32 either way). Rounds alternate so that machine load drifts
+hit all alike; prints each variant's seconds per step (best round) and its speed-up over the first variant. The
+models are untrained: the step's cost depends on the sequence length and the precision, not on the weights.
+
+    python bench/warmup_speed_bench.py [--stage-config runs/demo_chess_image/stage_configs/sft.yaml
+                                        --tokens 64 16 --steps 12 --rounds 2 --num-threads 2]
+
+bfloat16 autocast is fast only on a CPU with bfloat16 instructions (`avx512_bf16` or AMX in /proc/cpuinfo);
+elsewhere it is emulated and slower than float32.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from bench.sft_steps import alternating, load_stage, stage_parser, train_once  # noqa: E402
+
+
+def run_model(stage: dict) -> Path:
+    """The tiny model folder of the pipeline run that wrote `stage` (the warm-up may start from its perception
+    stage, a sibling folder)."""
+    return Path(stage["model_name_or_path"]).parent / "model"
+
+
+def built_as(model_dir: Path) -> tuple[str, str]:
+    """(family, size) of a tiny model folder, from the marker `build_tiny_model` writes last."""
+    from models.tiny import COMPLETE_MARKER
+
+    marker = model_dir / COMPLETE_MARKER
+    if not marker.is_file():
+        raise SystemExit(f"error: {model_dir} holds no tiny model (no {COMPLETE_MARKER}): the bench rebuilds the "
+                         "run's tiny model at each image-token count, so it needs a run of a tiny recipe")
+    family, size = marker.read_text().split()[:2]
+    return family, size
+
+
+def bf16_instructions(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """Which bfloat16 instructions the CPU reports: without them torch emulates bfloat16 matmuls, far slower."""
+    try:
+        flags = set(open(cpuinfo).read().split())
+    except OSError:
+        return "unknown (no /proc/cpuinfo)"
+    found = sorted(flags & {"avx512_bf16", "amx_bf16"})
+    return ", ".join(found) if found else "none (bfloat16 emulated)"
+
+
+def variants(tokens: list[int]) -> dict[str, tuple[int, bool]]:
+    return {f"{count} image tokens, {'bfloat16 autocast' if bf16 else 'float32'}": (count, bf16)
+            for count in tokens for bf16 in (False, True)}
+
+
+def main() -> int:
+    parser = stage_parser(__doc__.splitlines()[0], steps=12)
+    parser.add_argument("--tokens", type=int, nargs="+", default=[64, 16],
+                        help="image tokens per image (Gemma 3: a square number dividing the patch grid)")
+    args = parser.parse_args()
+    stage = load_stage(args.stage_config)
+    if stage.get("modality") == "text":
+        raise SystemExit(f"error: {args.stage_config} trains on text actions only: image tokens change nothing")
+    family, size = built_as(run_model(stage))
+    import torch
+
+    from models.tiny import build_tiny_model
+
+    torch.set_num_threads(args.num_threads)
+    named = variants(args.tokens)
+    seconds = {name: [] for name in named}
+    with tempfile.TemporaryDirectory() as scratch:
+        models = {}
+        for count in args.tokens:
+            try:
+                models[count] = str(build_tiny_model(os.path.join(scratch, f"model{count}"), family=family, size=size,
+                                                     seed=stage.get("seed", 0), image_size=stage["image_size"],
+                                                     image_tokens=count))
+            except ValueError as error:
+                raise SystemExit(f"error: {count} image tokens: {error}") from None
+        for round_, name in alternating(args.rounds, tuple(named)):
+            count, bf16 = named[name]
+            per_step, _ = train_once(stage, os.path.join(scratch, f"v{list(named).index(name)}r{round_}"),
+                                     args.steps, model_name_or_path=models[count], bf16=bf16)
+            seconds[name].append(per_step)
+    best = {name: min(values) for name, values in seconds.items()}
+    first = next(iter(best.values()))
+    print(f"{args.stage_config}: {args.steps} steps x {args.rounds} rounds, {args.num_threads} threads; "
+          f"CPU bfloat16 instructions: {bf16_instructions()}")
+    for name, per_step in best.items():
+        print(f"{name:38}: {per_step:.3f} s/step (best round), speed-up over the first: {first / per_step:.2f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

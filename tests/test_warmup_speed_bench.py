@@ -1,0 +1,65 @@
+"""The warm-up speed bench: it times image-token counts and precisions side by side, and refuses what it cannot use."""
+
+import importlib
+import shutil
+import sys
+
+import pytest
+import yaml
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return importlib.import_module("bench.warmup_speed_bench")
+
+
+def _main(bench, monkeypatch, *args):
+    monkeypatch.setattr(sys, "argv", ["warmup_speed_bench.py", *args])
+    return bench.main()
+
+
+def test_a_missing_text_only_or_non_tiny_stage_is_refused_in_one_line(bench, monkeypatch, tmp_path):
+    with pytest.raises(SystemExit, match=r"^error: .* not found: run the recipe's pipeline first"):
+        _main(bench, monkeypatch, "--stage-config", str(tmp_path / "sft.yaml"))
+    path = tmp_path / "sft.yaml"
+    path.write_text(yaml.safe_dump({"domain": "chess", "modality": "text"}))
+    with pytest.raises(SystemExit, match=r"^error: .* trains on text actions only"):
+        _main(bench, monkeypatch, "--stage-config", str(path))
+    path.write_text(yaml.safe_dump({"domain": "chess", "modality": "image",
+                                    "model_name_or_path": str(tmp_path / "perception")}))
+    with pytest.raises(SystemExit, match=r"^error: .*model holds no tiny model"):
+        _main(bench, monkeypatch, "--stage-config", str(path))
+
+
+def test_variants_cover_each_token_count_in_both_precisions(bench):
+    assert list(bench.variants([64, 16]).values()) == [(64, False), (64, True), (16, False), (16, True)]
+
+
+def test_the_cpu_bfloat16_instructions_are_read_from_cpuinfo(bench, tmp_path):
+    info = tmp_path / "cpuinfo"
+    info.write_text("flags\t\t: fpu avx2 avx512f avx512_bf16\n")
+    assert bench.bf16_instructions(str(info)) == "avx512_bf16"
+    info.write_text("flags\t\t: fpu avx2 avx512f\n")
+    assert bench.bf16_instructions(str(info)) == "none (bfloat16 emulated)"
+    assert bench.bf16_instructions(str(tmp_path / "absent")).startswith("unknown")
+
+
+@pytest.mark.slow
+def test_it_prints_each_variant_and_its_speed_up(bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir,
+                                                 tmp_path):
+    shutil.copytree(tiny_gemma3_dir, tmp_path / "model")  # the run's model, a sibling of where the warm-up starts
+    stage = yaml.safe_load(open("configs/sft_shell_text_tiny.yaml"))
+    stage.update(model_name_or_path=str(tmp_path / "perception"), dataset_path=str(shell_dataset_dir), num_actions=2,
+                 num_demonstrations=8, per_device_train_batch_size=2, image_size=112, stop_at_accuracy=None,
+                 modality="image", seed=0)
+    path = tmp_path / "sft.yaml"
+    path.write_text(yaml.safe_dump(stage))
+    assert _main(bench, monkeypatch, "--stage-config", str(path), "--tokens", "16", "4", "--steps", "2",
+                 "--rounds", "1", "--num-threads", "1") == 0
+    out = capsys.readouterr().out
+    assert ": 2 steps x 1 rounds" in out and "CPU bfloat16 instructions: " in out
+    lines = [line for line in out.splitlines() if "s/step (best round), speed-up over the first: " in line]
+    assert [line.split(":")[0].strip() for line in lines] == list(bench.variants([16, 4]))
+    assert lines[0].endswith("1.00x")
+    with pytest.raises(SystemExit, match=r"^error: 5 image tokens: "):
+        _main(bench, monkeypatch, "--stage-config", str(path), "--tokens", "5", "--steps", "1")
