@@ -16,7 +16,8 @@ import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from bench.sft_steps import alternating, largest_difference, load_stage, stage_parser, train_once  # noqa: E402
+from bench.sft_steps import (  # noqa: E402
+    alternating, largest_difference, load_stage, run_header, stage_parser, train_once)
 
 
 def main() -> int:
@@ -34,7 +35,7 @@ def main() -> int:
         difference = largest_difference(seconds[True][0][1], seconds[False][0][1])
     on = min(s for s, _ in seconds[True])
     off = min(s for s, _ in seconds[False])
-    print(f"{args.stage_config}: {args.steps} steps x {args.rounds} rounds, {args.num_threads} threads")
+    print(run_header(args))
     print(f"gradient checkpointing on : {on:.3f} s/step (best round)")
     print(f"gradient checkpointing off: {off:.3f} s/step (best round)")
     print(f"on / off: {on / off:.2f}x; largest weight difference after {args.steps} steps: {difference:.3g}")

@@ -20,7 +20,7 @@ import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from bench.sft_steps import alternating, load_stage, stage_parser, train_once  # noqa: E402
+from bench.sft_steps import best_seconds, load_stage, run_header, stage_parser  # noqa: E402
 
 VARIANTS = {
     "shuffled batches (mixed)": {"modality_batches": False},
@@ -49,15 +49,10 @@ def main() -> int:
     import torch
 
     torch.set_num_threads(args.num_threads)
-    seconds = {name: [] for name in VARIANTS}
     with tempfile.TemporaryDirectory() as scratch:
-        for round_, name in alternating(args.rounds, tuple(VARIANTS)):
-            per_step, _ = train_once(stage, os.path.join(scratch, f"v{list(VARIANTS).index(name)}r{round_}"),
-                                     args.steps, **VARIANTS[name])
-            seconds[name].append(per_step)
-    best = {name: min(values) for name, values in seconds.items()}
+        best = best_seconds(stage, scratch, args.steps, args.rounds, VARIANTS)
     shuffled = best["shuffled batches (mixed)"]
-    print(f"{args.stage_config}: {args.steps} steps x {args.rounds} rounds, {args.num_threads} threads")
+    print(run_header(args))
     for name, per_step in best.items():
         print(f"{name:42}: {per_step:.3f} s/step (best round), shuffled / this: {shuffled / per_step:.2f}x")
     return 0

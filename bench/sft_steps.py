@@ -59,3 +59,19 @@ def alternating(rounds: int, variants: tuple) -> list[tuple[int, object]]:
     """(round, variant) in the order the benches train them: each round reverses the last one's order, so that
     machine load drifting over the run hits every variant alike."""
     return [(r, v) for r in range(rounds) for v in (variants if r % 2 == 0 else variants[::-1])]
+
+
+def best_seconds(stage: dict, scratch: str, steps: int, rounds: int, variants: dict[str, dict]) -> dict[str, float]:
+    """Each variant's seconds per step, best of `rounds` alternating rounds of `steps` steps of `stage` with the
+    variant's settings overriding it (runs in folders under `scratch`)."""
+    names = tuple(variants)
+    seconds = {name: [] for name in names}
+    for round_, name in alternating(rounds, names):
+        per_step, _ = train_once(stage, os.path.join(scratch, f"v{names.index(name)}r{round_}"), steps,
+                                 **variants[name])
+        seconds[name].append(per_step)
+    return {name: min(values) for name, values in seconds.items()}
+
+
+def run_header(args: argparse.Namespace) -> str:
+    return f"{args.stage_config}: {args.steps} steps x {args.rounds} rounds, {args.num_threads} threads"

@@ -22,7 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from bench.sft_steps import alternating, load_stage, stage_parser, train_once  # noqa: E402
+from bench.sft_steps import best_seconds, load_stage, run_header, stage_parser  # noqa: E402
 
 
 def run_model(stage: dict) -> Path:
@@ -32,15 +32,14 @@ def run_model(stage: dict) -> Path:
 
 
 def built_as(model_dir: Path) -> tuple[str, str]:
-    """(family, size) of a tiny model folder, from the marker `build_tiny_model` writes last."""
-    from models.tiny import COMPLETE_MARKER
+    """(family, size) of the run's tiny model, which the bench rebuilds at each image-token count."""
+    from models.tiny import COMPLETE_MARKER, built_as as tiny_built_as
 
-    marker = model_dir / COMPLETE_MARKER
-    if not marker.is_file():
+    built = tiny_built_as(model_dir)
+    if built is None:
         raise SystemExit(f"error: {model_dir} holds no tiny model (no {COMPLETE_MARKER}): the bench rebuilds the "
                          "run's tiny model at each image-token count, so it needs a run of a tiny recipe")
-    family, size = marker.read_text().split()[:2]
-    return family, size
+    return built
 
 
 def bf16_instructions(cpuinfo: str = "/proc/cpuinfo") -> str:
@@ -72,8 +71,6 @@ def main() -> int:
     from models.tiny import build_tiny_model
 
     torch.set_num_threads(args.num_threads)
-    named = variants(args.tokens)
-    seconds = {name: [] for name in named}
     with tempfile.TemporaryDirectory() as scratch:
         models = {}
         for count in args.tokens:
@@ -83,15 +80,11 @@ def main() -> int:
                                                      image_tokens=count))
             except ValueError as error:
                 raise SystemExit(f"error: {count} image tokens: {error}") from None
-        for round_, name in alternating(args.rounds, tuple(named)):
-            count, bf16 = named[name]
-            per_step, _ = train_once(stage, os.path.join(scratch, f"v{list(named).index(name)}r{round_}"),
-                                     args.steps, model_name_or_path=models[count], bf16=bf16)
-            seconds[name].append(per_step)
-    best = {name: min(values) for name, values in seconds.items()}
+        settings = {name: {"model_name_or_path": models[count], "bf16": bf16}
+                    for name, (count, bf16) in variants(args.tokens).items()}
+        best = best_seconds(stage, scratch, args.steps, args.rounds, settings)
     first = next(iter(best.values()))
-    print(f"{args.stage_config}: {args.steps} steps x {args.rounds} rounds, {args.num_threads} threads; "
-          f"CPU bfloat16 instructions: {bf16_instructions()}")
+    print(f"{run_header(args)}; CPU bfloat16 instructions: {bf16_instructions()}")
     for name, per_step in best.items():
         print(f"{name:38}: {per_step:.3f} s/step (best round), speed-up over the first: {first / per_step:.2f}x")
     return 0

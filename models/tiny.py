@@ -394,6 +394,15 @@ def _built_image(marker_words: list[str]) -> str:
     return next((w for w in marker_words if w.startswith("image=")), f"image={IMAGE_SIZE}px/{IMAGE_TOKENS}")
 
 
+def built_as(folder: str | os.PathLike) -> tuple[str, str] | None:
+    """(family, size) of a complete tiny model folder, from its completion marker; None where there is none."""
+    marker = Path(folder) / COMPLETE_MARKER
+    if not marker.is_file():
+        return None
+    family, size = marker.read_text().split()[:2]
+    return family, size
+
+
 def build_tiny_model(out_dir: str | os.PathLike, family: str = "gemma3", size: str = "test", seed: int = 0,
                      image_size: int = IMAGE_SIZE, image_tokens: int | None = None) -> Path:
     """Build (or reuse) a tiny random-weight VLM of `family` in `out_dir` and return the folder.

@@ -3,7 +3,7 @@ import torch
 from PIL import Image
 
 from models.loading import load_model_and_processor
-from models.tiny import COMPLETE_MARKER, FAMILIES, IMAGE_TOKENS, build_tiny_model
+from models.tiny import COMPLETE_MARKER, FAMILIES, IMAGE_TOKENS, build_tiny_model, built_as
 
 NUM_IMAGES = 10
 CAPTION = "The shells with the numbers highlighted green are being swapped.\n"
@@ -137,6 +137,12 @@ def test_a_folder_of_another_family_or_size_is_not_reused(tiny_gemma3_dir):
             build_tiny_model(tiny_gemma3_dir, **kwargs)
     assert build_tiny_model(tiny_gemma3_dir, seed=7) == tiny_gemma3_dir  # another seed reuses it
     assert (tiny_gemma3_dir / COMPLETE_MARKER).read_text() == marker
+
+
+def test_built_as_reads_family_and_size_from_the_marker_only(tiny_gemma3_dir, tmp_path):
+    assert built_as(tiny_gemma3_dir) == ("gemma3", "test")
+    (tmp_path / "config.json").write_text("{}")  # model files without the marker: not a complete tiny model
+    assert built_as(tmp_path) is None
 
 
 @pytest.mark.parametrize("family,size,tokens,expected", [
