@@ -68,7 +68,8 @@ grpo:
   per_device_train_batch_size: 64    # 8 prompts x 8 completions per step
   gradient_accumulation_steps: 1
   num_generations: 8
-  max_steps: 100
+  max_steps: 60            # 100 steps took the demo to 70% of its 10 minutes on a slower CPU; seeds 0-2 reach
+                           # 99.8-100% at 60 as at 100 (README)
   beta: 0.0                # no reference model: saves a forward pass per step
   loss_type: dapo
   scale_rewards: group

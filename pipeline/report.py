@@ -14,6 +14,7 @@ from pathlib import Path
 from pipeline.config import setting_key, warmup_is_mixed
 from pipeline.stages import Paths, describe, example_scores, game_start_baseline, sample_responses, trainer_log
 from pipeline.stats import mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon
+from rewards.invalid_boards import invalid_causes
 from rewards.transcription import transcription_rate
 
 DOMAIN_NAMES = {"shell": "Shell Game", "chess": "Chess"}
@@ -369,6 +370,24 @@ def reading_line(read: dict, trained: str) -> str | None:
             "answer restates any): " + "; ".join(parts) + ".")
 
 
+def invalid_boards(paths: Paths, modalities: list[str]) -> dict:
+    """Per modality and stage, the chess answers the evaluator rejected, by where they first write a rank that is
+    not 8 squares wide (rewards.invalid_boards)."""
+    return {m: {stage: invalid_causes(sample_responses(paths, stage, f"chess-{m}", None)) for stage in EVAL_NAMES}
+            for m in modalities}
+
+
+def invalid_boards_line(causes: dict, trained: str) -> str | None:
+    """One sentence on the trained modality's rejected boards after training, or None where there are none."""
+    cells = [f"{STAGE_WORDS[stage]} {c['invalid']} ({c['step']} in a step, {c['final']} in the final FEN, "
+             f"{c['no_answer']} with no final FEN, {c['other']} other)"
+             for stage, c in causes[trained].items() if stage != "base" and c["invalid"]]
+    if not cells:
+        return None
+    return (f"Boards with no parseable FEN ({trained} actions), by where the answer first writes a rank that is not 8 "
+            "squares wide or not 8 ranks: " + "; ".join(cells) + ".")
+
+
 def build_summary(config: dict, paths: Paths) -> dict:
     domain = config["domain"]
     summaries = {stage: json.loads((paths.eval_dir(stage) / "summary.json").read_text()) for stage in EVAL_NAMES}
@@ -383,6 +402,7 @@ def build_summary(config: dict, paths: Paths) -> dict:
         "accuracy": {stage: {key: summaries[stage][key]["accuracy"] for key in keys} for stage in EVAL_NAMES},
         **significance(paths, domain, trained),
         "actions_read_right": actions_read_right(paths, domain, config["evaluation"]["modalities"]),
+        **({"invalid_boards": invalid_boards(paths, config["evaluation"]["modalities"])} if domain == "chess" else {}),
     }
 
 
@@ -437,10 +457,12 @@ def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
             lines += [f"The paper's rows are at 10 moves; this run is at {config['data']['num_actions']} moves, so "
                       "its game-start baseline is higher and the two are not directly comparable.", ""]
     reading = reading_line(summary["actions_read_right"], trained)
+    rejected = invalid_boards_line(summary["invalid_boards"], trained) if "invalid_boards" in summary else None
     lines += [
         significance_line(summary, domain, trained),
         "",
         *([reading, ""] if reading else []),
+        *([rejected, ""] if rejected else []),
         "The paper's rows are Gemma 3 4B IT trained with GRPO on the official data, shown for scale.",
         "",
         f"![accuracy]({figure.name})",
