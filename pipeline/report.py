@@ -457,7 +457,7 @@ def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
             lines += [f"The paper's rows are at 10 moves; this run is at {config['data']['num_actions']} moves, so "
                       "its game-start baseline is higher and the two are not directly comparable.", ""]
     reading = reading_line(summary["actions_read_right"], trained)
-    rejected = invalid_boards_line(summary["invalid_boards"], trained) if "invalid_boards" in summary else None
+    rejected = invalid_boards_line(summary["invalid_boards"], trained) if domain == "chess" else None
     lines += [
         significance_line(summary, domain, trained),
         "",

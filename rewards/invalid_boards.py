@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import re
 
-from .parsing import CHESS_MARKER, answer_tokens
+from .parsing import _marker_lines_from_bottom, answer_tokens
 from .text import completion_text
 
 CAUSES = ("step", "final", "no_answer", "other")
@@ -33,11 +33,11 @@ def rank_width(rank: str) -> int:
 
 
 def _final_placement(text: str) -> str | None:
-    for line in reversed(text.splitlines()):
-        if CHESS_MARKER in line.lower():
-            for token in answer_tokens(line):
-                if "/" in token:
-                    return token
+    """The first token with a `/` on the last marker line that holds one, the lines cut as the evaluator cuts them."""
+    for line in _marker_lines_from_bottom(text):
+        for token in answer_tokens(line):
+            if "/" in token:
+                return token
     return None
 
 
