@@ -69,7 +69,9 @@ grpo:
                                    # of 4 prompts, as many prompts in all, still at seed 0 only (README)
   gradient_accumulation_steps: 1
   num_generations: 8
-  max_steps: 40
+  max_steps: 60             # GRPO mends the final FENs the evaluator rejects, a few a step: seed 0 on a slower CPU
+                            # from the same warm-up, 31 of 500 rejected for the final FEN -> 23 at 40 steps (per
+                            # square 90.8%, under the 90.9% game start) -> 11 at 60 (92.4%)
   beta: 0.0
   loss_type: dapo
   scale_rewards: group

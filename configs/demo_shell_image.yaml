@@ -69,6 +69,9 @@ sft:
   stop_check_examples: 50  # step: 37% at step 280, 97% at 300; handed over at 97.8%, GRPO's gain was p = 0.092)
   stop_check_dense_from: 0.5  # well above chance (1/3 on 50 trajectories): from here a check every 2 steps (seed 2
   stop_check_dense_every: 2   # checked every 10 went 64% -> 100% between two checks: test 99.6 -> 99.6, p = 1)
+  stop_after_checks: 2     # two checks in a row: one check of 50 is noisy near 80% (seed 1 on a slower CPU handed
+                           # over at a lone 80%, test 76.0%, and GRPO ended at 82.6%; two in a row: step 350, 84.8%,
+                           # GRPO 94.6%)
   stop_check_max_new_tokens: 160  # a ten-swap trace is 115 tokens
   dtype: float32
   attn_implementation: sdpa  # ~1.3x faster than eager on CPU; sequences stay inside the 512-token window
