@@ -98,7 +98,7 @@ grpo:
   learning_rate: 5.0e-5
   lr_scheduler_type: constant
   warmup_steps: 0
-  per_device_train_batch_size: 64  # 8 prompts x 8 completions a step, as chess text (at 4 prompts: p = 0.47)
+  per_device_train_batch_size: 64  # 8 prompts x 8 completions a step (at 4 prompts: p = 0.47)
   gradient_accumulation_steps: 1
   num_generations: 8
   max_steps: 40

@@ -64,9 +64,10 @@ grpo:
   learning_rate: 5.0e-5
   lr_scheduler_type: constant
   warmup_steps: 0
-  per_device_train_batch_size: 64   # 8 prompts x 8 completions a step: at 4 prompts a step (32) GRPO met the targets
+  per_device_train_batch_size: 48   # 6 prompts x 8 completions a step: at 4 prompts a step (32) GRPO met the targets
                                    # at seed 0 only (seed 1 88.2% per square, seed 2 88.0%, a loss), and at 80 steps
-                                   # of 4 prompts, as many prompts in all, still at seed 0 only (README)
+                                   # of 4 prompts, as many prompts in all, still at seed 0 only; 6 met them at seeds
+                                   # 0-2 on a slower CPU as 8 did, GRPO about 100 s shorter at seeds 0 and 1 (README)
   gradient_accumulation_steps: 1
   num_generations: 8
   max_steps: 60             # GRPO mends the final FENs the evaluator rejects, a few a step: seed 0 on a slower CPU

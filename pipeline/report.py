@@ -13,7 +13,8 @@ from pathlib import Path
 
 from pipeline.config import setting_key, warmup_is_mixed
 from pipeline.stages import Paths, describe, example_scores, game_start_baseline, sample_responses, trainer_log
-from pipeline.stats import mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon
+from pipeline.stats import (
+    board_transitions, mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon)
 from rewards.invalid_boards import invalid_causes
 from rewards.transcription import transcription_rate
 
@@ -337,6 +338,8 @@ def significance(paths: Paths, domain: str, trained: str) -> dict:
                             {k: _changed_fraction(v) for k, v in after.items()})
     square, changed = paired_wilcoxon(*squares), paired_wilcoxon(*changes)
     square_mean, changed_mean = paired_mean_test(*squares), paired_mean_test(*changes)
+    boards = board_transitions({k: (bool(v.get("valid")), _per_square(v)) for k, v in before.items()},
+                               {k: (bool(v.get("valid")), _per_square(v)) for k, v in after.items()})
     return {"grpo_vs_sft_p": square["p_value"],
             "grpo_vs_sft": {**square, "setting": trained, "score": "per-example per-square accuracy"},
             "grpo_vs_sft_p_changed": changed["p_value"],
@@ -344,7 +347,8 @@ def significance(paths: Paths, domain: str, trained: str) -> dict:
                                     "score": "per-example changed-square accuracy (boards with a changed square)"},
             "grpo_vs_sft_mean_p": square_mean["p_value"],
             "grpo_vs_sft_mean_p_changed": changed_mean["p_value"],
-            "grpo_vs_sft_mean": {"per_square": square_mean, "changed_squares": changed_mean, "setting": trained}}
+            "grpo_vs_sft_mean": {"per_square": square_mean, "changed_squares": changed_mean, "setting": trained},
+            "grpo_vs_sft_boards": {**boards, "setting": trained}}
 
 
 def actions_read_right(paths: Paths, domain: str, modalities: list[str]) -> dict:
@@ -417,7 +421,15 @@ def significance_line(summary: dict, domain: str, trained: str) -> str:
             f"{100 * square['mean_difference']:+.2f} points, p = {square['p_value']:.3g}; changed-square scores "
             f"({changed['count']} boards with a changed square) {changed['improved']} better, {changed['worsened']} "
             f"worse, mean difference {100 * changed['mean_difference']:+.2f} points, p = {changed['p_value']:.3g}."
-            + _mean_test_clause(summary))
+            + _mean_test_clause(summary) + _boards_clause(summary))
+
+
+def _boards_clause(summary: dict) -> str:
+    boards = summary["grpo_vs_sft_boards"]
+    accepted = boards["better"] + boards["worse"] + boards["same"]
+    return (f" Boards: {boards['made_valid']} rejected by the warm-up and accepted after GRPO, "
+            f"{boards['made_invalid']} the reverse, {boards['both_invalid']} rejected by both; of the {accepted} "
+            f"accepted by both, {boards['better']} better per square, {boards['worse']} worse.")
 
 
 def _mean_test_clause(summary: dict) -> str:

@@ -1,6 +1,6 @@
 """Paired comparisons of two evaluations of the same examples: McNemar's exact test (shell, right or wrong), and
 for chess's per-example scores in [0, 1] the Wilcoxon signed-rank test and a sign-flip permutation test of the
-mean difference."""
+mean difference, and for chess how each board moved between rejected and accepted."""
 
 from __future__ import annotations
 
@@ -99,3 +99,22 @@ def paired_scores(before: dict[str, float | None], after: dict[str, float | None
         raise ValueError(f"the two runs hold different examples (e.g. {missing[0]!r})")
     keys = [k for k in before if before[k] is not None and after[k] is not None]
     return [float(before[k]) for k in keys], [float(after[k]) for k in keys]
+
+
+def board_transitions(before: dict[str, tuple[bool, float]], after: dict[str, tuple[bool, float]]) -> dict:
+    """How paired chess answers moved between two runs, given (accepted by the evaluator, per-square score) per
+    example id: `made_valid` (rejected before, accepted after), `made_invalid` (the reverse), `both_invalid`, and
+    of the boards accepted in both runs the `better`, `worse` and `same` per-square scores.
+
+    A rejected board scores 0 on every square, so a gain from mending rejected boards and one on boards that were
+    already valid move the mean alike; these counts tell them apart. Both runs must hold the same examples."""
+    pairs_before, pairs_after = paired_outcomes(before, after)
+    counts = dict.fromkeys(("made_valid", "made_invalid", "both_invalid", "better", "worse", "same"), 0)
+    for (was_valid, was), (is_valid, now) in zip(pairs_before, pairs_after):
+        if was_valid != is_valid:
+            counts["made_valid" if is_valid else "made_invalid"] += 1
+        elif not is_valid:
+            counts["both_invalid"] += 1
+        else:
+            counts["better" if now > was else "worse" if now < was else "same"] += 1
+    return {**counts, "count": len(pairs_before)}

@@ -8,7 +8,8 @@ from scipy.stats import binomtest
 
 from pipeline.config import ConfigError, validate
 from pipeline.demo import main, run
-from pipeline.stats import mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon
+from pipeline.stats import (
+    board_transitions, mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon)
 
 
 def tiny_config(out_dir, model_dir) -> dict:
@@ -255,6 +256,17 @@ def test_paired_scores_leave_out_unscored_examples():
     assert (before, after) == ([0.5, 1.0], [1.0, 0.5])
     with pytest.raises(ValueError, match="different examples"):
         paired_scores({"a": 0.5}, {"b": 0.5})
+
+
+def test_board_transitions_tell_mended_boards_from_better_ones():
+    before = {"a": (False, 0.0), "b": (True, 0.9), "c": (True, 0.9), "d": (True, 1.0), "e": (False, 0.0),
+              "f": (True, 0.5)}
+    after = {"a": (True, 0.95), "b": (False, 0.0), "c": (True, 0.95), "d": (True, 0.98), "e": (False, 0.0),
+             "f": (True, 0.5)}
+    assert board_transitions(before, after) == {"made_valid": 1, "made_invalid": 1, "both_invalid": 1, "better": 1,
+                                                "worse": 1, "same": 1, "count": 6}
+    with pytest.raises(ValueError, match="different examples"):
+        board_transitions({"a": (True, 1.0)}, {"b": (True, 1.0)})
 
 
 def test_samples_show_the_examples_grpo_fixed(tmp_path):

@@ -79,11 +79,15 @@ def test_table_runs_every_setting_and_writes_its_outputs(table_run):
                 assert start["count"] == 4 and 0.0 < start["accuracy"] < 1.0 and start["changed_square_accuracy"] == 0
         assert 0.0 <= entry["grpo_vs_sft_p"] <= 1.0
         assert ("grpo_vs_sft_p_changed" in entry) == (domain == "chess")
+        if domain == "chess":  # every test board falls in exactly one of the transitions
+            boards = entry["grpo_vs_sft_boards"]
+            assert sum(v for k, v in boards.items() if k not in ("count", "setting")) == boards["count"] == 4
         # every stage is recorded in the seconds (their values are bench/'s and the report's, not a test's)
         assert set(entry["seconds"]) == set(stages_of(configs[key])) | {"total"}
         setting_dir = out / key
         report = (setting_dir / "report.md").read_text()
         assert f"({key})" in report and f"trained on {trained} actions" in report
+        assert ("rejected by the warm-up and accepted after GRPO" in report) == (domain == "chess")
         marker = json.loads((setting_dir / "stages" / "sft.json").read_text())
         assert marker["setting"] == key
         # the reward follows the domain
