@@ -23,6 +23,7 @@ from pathlib import Path
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from bench.sft_steps import best_seconds, load_stage, run_header, stage_parser  # noqa: E402
+from common.machine import bf16_instructions  # noqa: E402
 
 
 def run_model(stage: dict) -> Path:
@@ -40,16 +41,6 @@ def built_as(model_dir: Path) -> tuple[str, str]:
         raise SystemExit(f"error: {model_dir} holds no tiny model (no {COMPLETE_MARKER}): the bench rebuilds the "
                          "run's tiny model at each image-token count, so it needs a run of a tiny recipe")
     return built
-
-
-def bf16_instructions(cpuinfo: str = "/proc/cpuinfo") -> str:
-    """Which bfloat16 instructions the CPU reports: without them torch emulates bfloat16 matmuls, far slower."""
-    try:
-        flags = set(open(cpuinfo).read().split())
-    except OSError:
-        return "unknown (no /proc/cpuinfo)"
-    found = sorted(flags & {"avx512_bf16", "amx_bf16"})
-    return ", ".join(found) if found else "none (bfloat16 emulated)"
 
 
 def variants(tokens: list[int]) -> dict[str, tuple[int, bool]]:

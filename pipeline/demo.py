@@ -117,10 +117,12 @@ def run(config: dict, force: bool = False, log=None) -> dict:
     import torch
     from tqdm.auto import tqdm
 
+    from common.machine import machine_description
     from pipeline.report import write_report
 
     log = log or tqdm.write  # keeps the stage messages off the progress bars
     torch.set_num_threads(config["num_threads"])
+    machine = {"start": machine_description(config["num_threads"])}
     paths = Paths.of(config)
     prints = fingerprints(config)
     setting = describe(config)
@@ -140,7 +142,8 @@ def run(config: dict, force: bool = False, log=None) -> dict:
         started = time.perf_counter()
         if stage == "report":
             seconds["report"] = 0.0
-            summary = write_report(config, paths, seconds)
+            machine["end"] = machine_description(config["num_threads"])
+            summary = write_report(config, paths, seconds, machine)
             seconds["report"] = round(time.perf_counter() - started, 1)
         else:
             _marker(paths, stage).unlink(missing_ok=True)
@@ -150,6 +153,7 @@ def run(config: dict, force: bool = False, log=None) -> dict:
         log(f"{setting['setting']} stage {stage}: done in {seconds[stage]:.1f} s")
     bar.close()
     summary["seconds"] = {**seconds, "total": round(sum(seconds.values()), 1)}
+    summary["machine"] = machine
     write_json(paths.root / "summary.json", summary)
     return summary
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from common.machine import probe_line
 from pipeline.config import setting_key, warmup_is_mixed
 from pipeline.stages import Paths, describe, example_scores, game_start_baseline, sample_responses, trainer_log
 from pipeline.stats import (
@@ -438,7 +439,7 @@ def _mean_test_clause(summary: dict) -> str:
             f"{mean['changed_squares']['p_value']:.3g} changed squares.")
 
 
-def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
+def write_report(config: dict, paths: Paths, seconds: dict, machine: dict | None = None) -> dict:
     summary = build_summary(config, paths)
     domain = config["domain"]
     modalities = config["evaluation"]["modalities"]
@@ -498,6 +499,7 @@ def write_report(config: dict, paths: Paths, seconds: dict) -> dict:
         *[f"| {stage} | {value:.1f} |" for stage, value in seconds.items() if stage != "report"],
         f"| total (before the report) | {sum(v for k, v in seconds.items() if k != 'report'):.1f} |",
         "",
+        *([probe_line(machine["start"], machine.get("end")), ""] if machine else []),
     ]
     (paths.root / "report.md").write_text("\n".join(lines))
     return summary

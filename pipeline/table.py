@@ -71,7 +71,8 @@ def seed_entry(config: dict, summary: dict) -> dict:
             "accuracy": {stage: summary["accuracy"][stage][key] for stage in ("base", "sft", "grpo")},
             "held_out_accuracy": {stage: {k: v for k, v in summary["accuracy"][stage].items() if k != key}
                                   for stage in ("base", "sft", "grpo")},
-            "grpo_vs_sft_p": summary["grpo_vs_sft_p"], "seconds": summary.get("seconds", {})}
+            "grpo_vs_sft_p": summary["grpo_vs_sft_p"], "seconds": summary.get("seconds", {}),
+            "machine": summary.get("machine")}
 
 
 def seed_spread(entries: list[dict]) -> dict:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from common.machine import PROBE_SIZE
 from pipeline.config import TRAINED_MODALITIES as MODALITIES  # text and image: the columns of Table 6.9
 from pipeline.config import warmup_is_mixed  # a warm-up on both: what its held-out modality is held out of
 from pipeline.report import CHESS_METRICS, DOMAIN_NAMES, PAPER_ROWS, interval_errors, metric_cell
@@ -136,7 +137,22 @@ def seconds_section(summaries: dict) -> list[str]:
         cells = [f"{summaries[k].get('seconds', {}).get(stage, 0):.1f}" if stage in summaries[k].get("seconds", {})
                  else "-" for k in keys]
         lines.append(f"| {stage} | {' | '.join(cells)} |")
+    if any("machine" in summaries[k] for k in keys):
+        cells = [_probe_cell(summaries[k]) for k in keys]
+        lines += [f"| matmul probe, GFLOP/s at start / end | {' | '.join(cells)} |", "",
+                  f"The probe is a float32 {PROBE_SIZE} x {PROBE_SIZE} matmul at each run's thread count, timed as the "
+                  "run began and before its report: a setting's seconds compare with another run's only where their "
+                  "probes agree."]
     return lines + [""]
+
+
+def _probe_cell(summary: dict) -> str:
+    machine = summary.get("machine")
+    if not machine:
+        return "-"
+    threads = str(machine["start"]["threads"])
+    ends = [machine[when]["matmul_gflops"][threads] for when in ("start", "end") if when in machine]
+    return " / ".join(f"{value:.0f}" for value in ends)
 
 
 def _panel(ax, summary: dict, key: str, metric: str) -> None:

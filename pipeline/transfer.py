@@ -261,6 +261,7 @@ def run(config: dict, transfer: dict, root: Path, force: bool = False, log=None)
     """The trunk (pipeline.demo), then every recipe's stages, evaluations and representations; the report."""
     from tqdm.auto import tqdm
 
+    from common.machine import machine_description
     from pipeline import demo, stages
     from pipeline.transfer_report import write_transfer_report
 
@@ -316,7 +317,8 @@ def run(config: dict, transfer: dict, root: Path, force: bool = False, log=None)
         step(f"{name}/representations", _fingerprint(fingerprint, transfer["representations"]), previous,
              lambda name=name: represent(config, transfer, trunk, finals[name], root / "representations" / name))
     seconds["total"] = round(sum(seconds.values()), 1)  # skipped stages count with their recorded seconds, as in the demo
-    summary = write_transfer_report(config, transfer, root, trunk, seconds)
+    machine = {"start": trunk_summary["machine"]["start"], "end": machine_description(config["num_threads"])}
+    summary = write_transfer_report(config, transfer, root, trunk, seconds, machine)
     write_json(root / "summary.json", summary)
     return summary
 

@@ -6,6 +6,7 @@ import json
 import os
 from pathlib import Path
 
+from common.machine import probe_line
 from pipeline.report import interval_errors
 from pipeline.stages import Paths, example_scores, sample_responses
 from pipeline.stats import mcnemar_exact, paired_outcomes, paired_scores, paired_wilcoxon
@@ -253,10 +254,12 @@ def layer_figure(path: Path, summary: dict, key: str, title: str, ylabel: str, c
     return path
 
 
-def write_transfer_report(config: dict, transfer: dict, root: Path, trunk: Paths, seconds: dict) -> dict:
+def write_transfer_report(config: dict, transfer: dict, root: Path, trunk: Paths, seconds: dict,
+                          machine: dict | None = None) -> dict:
     summary = build_summary(config, transfer, root, trunk)
     load = os.getloadavg()
     summary["seconds"] = seconds
+    summary["machine"] = machine
     summary["load_average"] = [round(x, 2) for x in load]
     figures = [accuracy_figure(root / "accuracy.png", summary),
                layer_figure(root / "cka_by_layer.png", summary, "cka",
@@ -320,6 +323,7 @@ def write_transfer_report(config: dict, transfer: dict, root: Path, trunk: Paths
         f"Load average at the end (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in load)} on {os.cpu_count()} cores. "
         f"The trunk's own report (warm-up curves, samples): [trunk/report.md](trunk/report.md).",
         "",
+        *([probe_line(machine["start"], machine.get("end")), ""] if machine else []),
     ]
     (root / "report.md").write_text("\n".join(lines))
     return summary

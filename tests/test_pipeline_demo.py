@@ -69,6 +69,13 @@ def test_summary_has_one_evaluation_per_stage(demo_run):
     stage_times = saved["seconds"]
     assert set(stage_times) == {"data", "model", "eval_base", "sft", "eval_sft", "grpo", "eval_grpo", "report", "total"}
     assert stage_times["total"] == pytest.approx(sum(v for k, v in stage_times.items() if k != "total"), abs=0.2)
+    # the machine beside them: probed as the run began and before its report, at one thread and the run's count
+    machine = saved["machine"]
+    for when in ("start", "end"):
+        assert machine[when]["threads"] == config["num_threads"]
+        assert set(machine[when]["matmul_gflops"]) == {"1", str(config["num_threads"])}
+        assert all(value > 0 for value in machine[when]["matmul_gflops"].values())
+    assert "when the run began and" in (out / "report.md").read_text().split("## Wall time (s)")[1]
 
 
 def test_rerun_skips_complete_stages(demo_run):

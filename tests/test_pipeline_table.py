@@ -99,9 +99,11 @@ def test_table_runs_every_setting_and_writes_its_outputs(table_run):
     assert seeds["runs"]["0"]["output_dir"] == str(out / "shell-text")
     assert seeds["runs"]["1"]["output_dir"] == str(out / "shell-text-seed1")
     assert seeds["spread"]["grpo"]["count"] == 2
+    assert seeds["runs"]["1"]["machine"]["start"]["threads"] == configs["shell-text"]["num_threads"]
     report = (out / "report.md").read_text()
     for text in ("**Shell Game, tiny models", "**Chess, tiny models", "92.2 ± 2.4", "97.1 ± 0.2", "Game start",
-                 "McNemar", "Wilcoxon", "Transfer:", "shell-text over seeds", "![table](table.png)"):
+                 "McNemar", "Wilcoxon", "Transfer:", "shell-text over seeds", "![table](table.png)",
+                 "| matmul probe, GFLOP/s at start / end |"):
         assert text in report, text
 
 

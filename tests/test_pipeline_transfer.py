@@ -110,11 +110,12 @@ def test_report_and_figures(transfer_run):
     report = (out / "report.md").read_text()
     for text in ("| **plain** text GRPO |", "| self_distillation |", "Goal: held-out image accuracy",
                  "![accuracy](accuracy.png)", "![cka_by_layer](cka_by_layer.png)", "Data and labels",
-                 "Load average at the end"):
+                 "Load average at the end", "when the run began and"):
         assert text in report, text
     for name in ("accuracy.png", "cka_by_layer.png", "probe_transfer.png"):
         assert (out / name).stat().st_size > 0
     summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["machine"]) == {"start", "end"}
     invalid = summary["recipes"]["plain"]["image"]["invalid_count"]
     assert f"do not parse, of {summary['recipes']['plain']['image']['count']}: before GRPO " in report
     assert f", plain {invalid}," in report  # the counts come from the evaluations, not a fixed sentence

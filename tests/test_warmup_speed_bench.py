@@ -35,15 +35,6 @@ def test_variants_cover_each_token_count_in_both_precisions(bench):
     assert list(bench.variants([64, 16]).values()) == [(64, False), (64, True), (16, False), (16, True)]
 
 
-def test_the_cpu_bfloat16_instructions_are_read_from_cpuinfo(bench, tmp_path):
-    info = tmp_path / "cpuinfo"
-    info.write_text("flags\t\t: fpu avx2 avx512f avx512_bf16\n")
-    assert bench.bf16_instructions(str(info)) == "avx512_bf16"
-    info.write_text("flags\t\t: fpu avx2 avx512f\n")
-    assert bench.bf16_instructions(str(info)) == "none (bfloat16 emulated)"
-    assert bench.bf16_instructions(str(tmp_path / "absent")).startswith("unknown")
-
-
 @pytest.mark.slow
 def test_it_prints_each_variant_and_its_speed_up(bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir,
                                                  tmp_path):
