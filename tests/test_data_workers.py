@@ -14,6 +14,21 @@ from data_gen.generate import _collect
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _default_ctrl_c() -> None:
+    # A test runner started in the background of a non-interactive shell ignores SIGINT, and a child inherits
+    # that: Python then installs no Ctrl-C handler. These tests stand for a run in a terminal.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _chess_run(out: Path) -> subprocess.Popen:
+    """A data_gen run of two workers long enough to be interrupted (about a minute), in its own process group."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "data_gen", "--domain", "chess", "--output-dir", str(out), "--train", "100000",
+         "--validation", "10", "--test", "10", "--num-proc", "2"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=_default_ctrl_c)
+
+
 def test_collect_asks_for_no_candidate_beyond_those_it_takes():
     pulled = []
 
@@ -70,10 +85,7 @@ def test_ctrl_c_stops_a_run_with_its_workers_and_writes_nothing(tmp_path):
     import psutil
 
     out = tmp_path / "interrupted"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "data_gen", "--domain", "chess", "--output-dir", str(out), "--train", "100000",
-         "--validation", "10", "--test", "10", "--num-proc", "2"],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    process = _chess_run(out)
     try:
         parent, workers = psutil.Process(process.pid), []
         for _ in range(1200):  # until both workers are drawing
@@ -120,10 +132,7 @@ def test_ctrl_c_while_the_pool_is_being_built_still_shuts_it_down(tmp_path):
     import psutil
 
     for attempt in range(8):
-        process = subprocess.Popen(
-            [sys.executable, "-m", "data_gen", "--domain", "chess", "--output-dir", str(tmp_path / f"run{attempt}"),
-             "--train", "100000", "--validation", "10", "--test", "10", "--num-proc", "2"],
-            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        process = _chess_run(tmp_path / f"run{attempt}")
         parent, deadline = psutil.Process(process.pid), time.monotonic() + 60
         while process.poll() is None and len(parent.children()) < 2 and time.monotonic() < deadline:
             pass  # no sleep: the interrupt should come as soon as the second worker is forked
