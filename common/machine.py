@@ -1,7 +1,7 @@
 """What machine a run's seconds were measured on, and how fast it was at the time.
 
 A shared CPU machine's speed moves with what else runs on its host, stage by stage: on one 2-core machine the
-same demo gave the same figures with its warm-up 30% faster and its GRPO 29% slower than the day before, and its
+same demo gave the same figures with its warm-up 30% faster and its GRPO 28% slower than the day before, and its
 second thread added nothing to one thread's matmul speed as the run began and nearly doubled it at the end. Stage
 seconds alone cannot tell a slower recipe from a slower hour, so a run records a fixed float32 matmul probe beside
 them; two runs' seconds compare only where their probes agree.
