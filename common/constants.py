@@ -4,7 +4,7 @@ from rewards.scoring import DOMAINS  # the domains the scorer knows; rewards imp
 
 MODALITIES = ("text", "image", "mixed")
 TINY_FAMILIES = ("gemma3", "qwen2_5_vl", "qwen3_vl", "smolvlm")
-TINY_SIZES = ("test", "demo")
+TINY_SIZES = ("test", "demo", "demo-narrow")
 
 __all__ = ["DOMAINS", "MODALITIES", "TINY_FAMILIES", "TINY_SIZES", "TRAINABLE"]
 

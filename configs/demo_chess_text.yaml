@@ -16,7 +16,10 @@ data:
 
 model:
   family: gemma3
-  size: demo
+  size: demo-narrow        # the demo model at half its MLP width: a warm-up step about 1.2x as fast
+                           # (bench/model_size_bench.py) with as much learned per step; seeds 0-2 hand over at steps
+                           # 300, 300, 250 and meet every target in 620-705 s (README). The figures in the comments
+                           # below were measured at size `demo`
 
 evaluation:
   limit: 500

@@ -71,10 +71,13 @@ class VisionSize:
 TEXT_SIZES = {
     "test": TextSize(hidden=128, layers=2, heads=4, kv_heads=2, intermediate=384),
     "demo": TextSize(hidden=128, layers=4, heads=4, kv_heads=2, intermediate=512),
+    # half the MLP width: a chess warm-up step about 1.2x as fast on CPU (bench/model_size_bench.py)
+    "demo-narrow": TextSize(hidden=128, layers=4, heads=4, kv_heads=2, intermediate=256),
 }
 VISION_SIZES = {
     "test": VisionSize(hidden=32, layers=1, heads=2, intermediate=64),
     "demo": VisionSize(hidden=64, layers=2, heads=2, intermediate=128),
+    "demo-narrow": VisionSize(hidden=64, layers=2, heads=2, intermediate=128),
 }
 
 
@@ -401,6 +404,15 @@ def built_as(folder: str | os.PathLike) -> tuple[str, str] | None:
         return None
     family, size = marker.read_text().split()[:2]
     return family, size
+
+
+def built_geometry(folder: str | os.PathLike) -> ImageGeometry | None:
+    """The image geometry a complete tiny model folder was built with; None where there is no completion marker."""
+    marker = Path(folder) / COMPLETE_MARKER
+    if not marker.is_file():
+        return None
+    size, tokens = _built_image(marker.read_text().split()).removeprefix("image=").split("px/")
+    return ImageGeometry(size=int(size), tokens=int(tokens))
 
 
 def build_tiny_model(out_dir: str | os.PathLike, family: str = "gemma3", size: str = "test", seed: int = 0,

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import yaml
 
-from common.constants import DOMAINS
+from common.constants import DOMAINS, TINY_SIZES
 
 TRAINED_MODALITIES = ("text", "image")
 SECTIONS = ("data", "model", "evaluation", "sft", "grpo")
@@ -105,8 +105,8 @@ def validate(config: dict) -> dict:
             raise ConfigError(f"data.trajectory_actions: {data['trajectory_actions']} is fewer than data.num_actions "
                               f"({data['num_actions']})")
     model = _section(config, "model", MODEL_KEYS)
-    if model.get("size") not in ("test", "demo"):
-        raise ConfigError(f"model.size: test or demo, got {model.get('size')!r}")
+    if model.get("size") not in TINY_SIZES:
+        raise ConfigError(f"model.size: one of {', '.join(TINY_SIZES)}, got {model.get('size')!r}")
     if "image_tokens" in model:
         _positive_int("model", model, "image_tokens")
     if not model.get("path"):

@@ -3,7 +3,7 @@ import torch
 from PIL import Image
 
 from models.loading import load_model_and_processor
-from models.tiny import COMPLETE_MARKER, FAMILIES, IMAGE_TOKENS, build_tiny_model, built_as
+from models.tiny import COMPLETE_MARKER, FAMILIES, IMAGE_TOKENS, ImageGeometry, build_tiny_model, built_as, built_geometry
 
 NUM_IMAGES = 10
 CAPTION = "The shells with the numbers highlighted green are being swapped.\n"
@@ -119,6 +119,17 @@ def test_demo_size_is_about_a_million_parameters(tmp_path):
     # 4 layers x 128: big enough to learn ten-swap tracking on a CPU in minutes, small enough to train there
     assert 1_000_000 < sum(p.numel() for p in demo.parameters()) < 3_000_000
 
+    narrow_config, _ = _BUILDERS["gemma3"](tok, TEXT_SIZES["demo-narrow"], VISION_SIZES["demo-narrow"])
+    with torch.device("meta"):
+        narrow = AutoModelForImageTextToText.from_config(narrow_config)
+    shapes = {name: p.shape for name, p in demo.named_parameters()}
+    narrow_shapes = {name: p.shape for name, p in narrow.named_parameters()}
+    assert shapes.keys() == narrow_shapes.keys()  # the same layers, heads and vision tower
+    differing = {name for name in shapes if shapes[name] != narrow_shapes[name]}
+    assert differing and all(".mlp." in name and "language_model" in name for name in differing)
+    # the language model's MLPs, 3 x 128 x 512 weights a layer, at half the width
+    assert sum(p.numel() for p in demo.parameters()) - sum(p.numel() for p in narrow.parameters()) == 4 * 3 * 128 * 256
+
 
 @pytest.mark.parametrize(
     "kwargs, message",
@@ -143,6 +154,15 @@ def test_built_as_reads_family_and_size_from_the_marker_only(tiny_gemma3_dir, tm
     assert built_as(tiny_gemma3_dir) == ("gemma3", "test")
     (tmp_path / "config.json").write_text("{}")  # model files without the marker: not a complete tiny model
     assert built_as(tmp_path) is None
+
+
+def test_built_geometry_reads_the_image_geometry_from_the_marker(tiny_gemma3_dir, tmp_path):
+    assert built_geometry(tiny_gemma3_dir) == ImageGeometry(112, IMAGE_TOKENS)
+    assert built_geometry(tmp_path) is None
+    (tmp_path / COMPLETE_MARKER).write_text("gemma3 demo seed=3 image=224px/64")
+    assert built_geometry(tmp_path) == ImageGeometry(224, 64)
+    (tmp_path / COMPLETE_MARKER).write_text("gemma3 demo seed=3")  # written before markers named the geometry
+    assert built_geometry(tmp_path) == ImageGeometry()
 
 
 @pytest.mark.parametrize("family,size,tokens,expected", [

@@ -118,6 +118,16 @@ def test_cli_bad_config_is_one_error_line(tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
+def test_config_takes_every_tiny_size_and_names_them_when_refusing_another(tmp_path):
+    config = tiny_config(tmp_path / "run", tmp_path / "model")
+    for size in ("test", "demo", "demo-narrow"):
+        config["model"]["size"] = size
+        assert validate(config)["model"]["size"] == size
+    config["model"]["size"] = "huge"
+    with pytest.raises(ConfigError, match=r"^model\.size: one of test, demo, demo-narrow, got 'huge'$"):
+        validate(config)
+
+
 def test_config_rejects_paths_the_pipeline_owns(tmp_path):
     config = tiny_config(tmp_path / "run", tmp_path / "model")
     config["sft"]["output_dir"] = "elsewhere"

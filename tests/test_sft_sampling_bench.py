@@ -6,6 +6,8 @@ import sys
 import pytest
 import yaml
 
+from tests.bench_stage import write_stage
+
 
 @pytest.fixture(scope="module")
 def bench():
@@ -43,12 +45,8 @@ def test_it_times_whole_mega_batches_of_the_length_grouped_sampler(bench):
 @pytest.mark.slow
 def test_it_prints_the_three_batch_orders_and_their_ratios(bench, monkeypatch, capsys, tiny_gemma3_dir,
                                                            shell_dataset_dir, tmp_path):
-    stage = yaml.safe_load(open("configs/sft_shell_text_tiny.yaml"))
-    stage.update(model_name_or_path=str(tiny_gemma3_dir), dataset_path=str(shell_dataset_dir), num_actions=4,
-                 num_demonstrations=36, per_device_train_batch_size=2, image_size=112, stop_at_accuracy=None,
-                 modality="mixed", image_fraction=0.5, mix_per="trajectory")
-    path = tmp_path / "sft.yaml"
-    path.write_text(yaml.safe_dump(stage))
+    path = write_stage(tmp_path, tiny_gemma3_dir, shell_dataset_dir, num_actions=4, num_demonstrations=36,
+                       modality="mixed", image_fraction=0.5, mix_per="trajectory")
     assert _main(bench, monkeypatch, "--stage-config", str(path), "--rounds", "1", "--num-threads", "1") == 0
     out = capsys.readouterr().out
     assert ": 8 steps x 1 rounds" in out  # two mega-batches of min(36 // (2 * 4), 50) = 4 batches

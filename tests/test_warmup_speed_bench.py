@@ -7,6 +7,8 @@ import sys
 import pytest
 import yaml
 
+from tests.bench_stage import write_stage
+
 
 @pytest.fixture(scope="module")
 def bench():
@@ -39,12 +41,7 @@ def test_variants_cover_each_token_count_in_both_precisions(bench):
 def test_it_prints_each_variant_and_its_speed_up(bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir,
                                                  tmp_path):
     shutil.copytree(tiny_gemma3_dir, tmp_path / "model")  # the run's model, a sibling of where the warm-up starts
-    stage = yaml.safe_load(open("configs/sft_shell_text_tiny.yaml"))
-    stage.update(model_name_or_path=str(tmp_path / "perception"), dataset_path=str(shell_dataset_dir), num_actions=2,
-                 num_demonstrations=8, per_device_train_batch_size=2, image_size=112, stop_at_accuracy=None,
-                 modality="image", seed=0)
-    path = tmp_path / "sft.yaml"
-    path.write_text(yaml.safe_dump(stage))
+    path = write_stage(tmp_path, tmp_path / "perception", shell_dataset_dir, modality="image")
     assert _main(bench, monkeypatch, "--stage-config", str(path), "--tokens", "16", "4", "--steps", "2",
                  "--rounds", "1", "--num-threads", "1") == 0
     out = capsys.readouterr().out

@@ -1,0 +1,17 @@
+"""A toy-size SFT stage config for the benches that train a few steps of a pipeline-written one (bench/sft_steps.py)."""
+
+import yaml
+
+TINY_SHELL_TEXT = "configs/sft_shell_text_tiny.yaml"
+
+
+def write_stage(folder, model, dataset, **settings) -> str:
+    """The tiny shell text SFT config on `model` and `dataset` (8 demonstrations of 2 actions, batches of 2, no stop
+    check), with `settings` over it, written to `folder`/sft.yaml; returns its path."""
+    stage = yaml.safe_load(open(TINY_SHELL_TEXT))
+    stage.update(model_name_or_path=str(model), dataset_path=str(dataset), num_actions=2, num_demonstrations=8,
+                 per_device_train_batch_size=2, image_size=112, stop_at_accuracy=None, seed=0)
+    stage.update(settings)
+    path = folder / "sft.yaml"
+    path.write_text(yaml.safe_dump(stage))
+    return str(path)
