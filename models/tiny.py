@@ -74,10 +74,11 @@ TEXT_SIZES = {
     # half the MLP width: a chess warm-up step about 1.2x as fast on CPU (bench/model_size_bench.py)
     "demo-narrow": TextSize(hidden=128, layers=4, heads=4, kv_heads=2, intermediate=256),
 }
+DEMO_VISION = VisionSize(hidden=64, layers=2, heads=2, intermediate=128)
 VISION_SIZES = {
     "test": VisionSize(hidden=32, layers=1, heads=2, intermediate=64),
-    "demo": VisionSize(hidden=64, layers=2, heads=2, intermediate=128),
-    "demo-narrow": VisionSize(hidden=64, layers=2, heads=2, intermediate=128),
+    "demo": DEMO_VISION,
+    "demo-narrow": DEMO_VISION,  # narrower in the language model only
 }
 
 
@@ -397,21 +398,27 @@ def _built_image(marker_words: list[str]) -> str:
     return next((w for w in marker_words if w.startswith("image=")), f"image={IMAGE_SIZE}px/{IMAGE_TOKENS}")
 
 
+def _marker_words(folder: str | os.PathLike) -> list[str] | None:
+    """The words of a tiny model folder's completion marker; None where there is none (not a complete model)."""
+    marker = Path(folder) / COMPLETE_MARKER
+    return marker.read_text().split() if marker.is_file() else None
+
+
 def built_as(folder: str | os.PathLike) -> tuple[str, str] | None:
     """(family, size) of a complete tiny model folder, from its completion marker; None where there is none."""
-    marker = Path(folder) / COMPLETE_MARKER
-    if not marker.is_file():
+    words = _marker_words(folder)
+    if words is None:
         return None
-    family, size = marker.read_text().split()[:2]
+    family, size = words[:2]
     return family, size
 
 
 def built_geometry(folder: str | os.PathLike) -> ImageGeometry | None:
     """The image geometry a complete tiny model folder was built with; None where there is no completion marker."""
-    marker = Path(folder) / COMPLETE_MARKER
-    if not marker.is_file():
+    words = _marker_words(folder)
+    if words is None:
         return None
-    size, tokens = _built_image(marker.read_text().split()).removeprefix("image=").split("px/")
+    size, tokens = _built_image(words).removeprefix("image=").split("px/")
     return ImageGeometry(size=int(size), tokens=int(tokens))
 
 
@@ -429,9 +436,8 @@ def build_tiny_model(out_dir: str | os.PathLike, family: str = "gemma3", size: s
         raise ValueError(f"unknown size {size!r}; choose one of {', '.join(SIZES)}")
     image = image_geometry(family, image_size, image_tokens)
     folder = Path(out_dir)
-    marker = folder / COMPLETE_MARKER
-    if marker.is_file():
-        words = marker.read_text().split()
+    words = _marker_words(folder)
+    if words is not None:
         wanted = f"image={image.size}px/{image.tokens}"
         if words[:2] != [family, size] or _built_image(words) != wanted:  # a folder is reused whatever seed built it
             built = " ".join(words[:2]) or "unknown"
