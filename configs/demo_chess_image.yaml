@@ -98,10 +98,13 @@ grpo:
   learning_rate: 5.0e-5
   lr_scheduler_type: constant
   warmup_steps: 0
-  per_device_train_batch_size: 64  # 8 prompts x 8 completions a step (at 4 prompts: p = 0.47)
+  per_device_train_batch_size: 48  # 6 prompts x 8 completions a step for 60 steps, as the chess text recipe: from
+                                   # the same seed-0 warm-up on a slower CPU, 92.5% per square (p = 0.0004) where
+                                   # 40 steps of 8 ended at 90.2% (p = 0.093), under the game start; from the
+                                   # seed-1 and seed-2 warm-ups neither reaches p < 0.01 (README)
   gradient_accumulation_steps: 1
   num_generations: 8
-  max_steps: 40
+  max_steps: 60
   beta: 0.0
   loss_type: dapo
   scale_rewards: group
