@@ -17,7 +17,7 @@ from pipeline.stages import Paths, describe, example_scores, game_start_baseline
 from pipeline.stats import (
     board_transitions, mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon)
 from rewards.invalid_boards import invalid_causes
-from rewards.transcription import transcription_rate
+from rewards.transcription import actions_restated_right, transcription_rate
 
 DOMAIN_NAMES = {"shell": "Shell Game", "chess": "Chess"}
 ACTION_WORDS = {"shell": "swaps", "chess": "moves"}
@@ -340,7 +340,8 @@ def significance(paths: Paths, domain: str, trained: str) -> dict:
     square, changed = paired_wilcoxon(*squares), paired_wilcoxon(*changes)
     square_mean, changed_mean = paired_mean_test(*squares), paired_mean_test(*changes)
     boards = board_transitions({k: (bool(v.get("valid")), _per_square(v)) for k, v in before.items()},
-                               {k: (bool(v.get("valid")), _per_square(v)) for k, v in after.items()})
+                               {k: (bool(v.get("valid")), _per_square(v)) for k, v in after.items()},
+                               reads=_reads(paths, domain, trained))
     return {"grpo_vs_sft_p": square["p_value"],
             "grpo_vs_sft": {**square, "setting": trained, "score": "per-example per-square accuracy"},
             "grpo_vs_sft_p_changed": changed["p_value"],
@@ -350,6 +351,13 @@ def significance(paths: Paths, domain: str, trained: str) -> dict:
             "grpo_vs_sft_mean_p_changed": changed_mean["p_value"],
             "grpo_vs_sft_mean": {"per_square": square_mean, "changed_squares": changed_mean, "setting": trained},
             "grpo_vs_sft_boards": {**boards, "setting": trained}}
+
+
+def _reads(paths: Paths, domain: str, key: str) -> dict[str, tuple[int, int]]:
+    """Per example id of setting `key`, how many of its actions the warm-up's and GRPO's answers restate right."""
+    counts = {stage: {str(r["example_id"]): actions_restated_right(r["response"], r["actions"], domain)
+                      for r in sample_responses(paths, stage, key, None)} for stage in ("sft", "grpo")}
+    return {key: (read, counts["grpo"].get(key, 0)) for key, read in counts["sft"].items()}
 
 
 def actions_read_right(paths: Paths, domain: str, modalities: list[str]) -> dict:
@@ -430,7 +438,16 @@ def _boards_clause(summary: dict) -> str:
     accepted = boards["better"] + boards["worse"] + boards["same"]
     return (f" Boards: {boards['made_valid']} rejected by the warm-up and accepted after GRPO, "
             f"{boards['made_invalid']} the reverse, {boards['both_invalid']} rejected by both; of the {accepted} "
-            f"accepted by both, {boards['better']} better per square, {boards['worse']} worse.")
+            f"accepted by both, {boards['better']} better per square{_reading(boards, 'better', 'more')}, "
+            f"{boards['worse']} worse{_reading(boards, 'worse', 'fewer')}.")
+
+
+def _reading(boards: dict, moved: str, way: str) -> str:
+    """`(n of them restating more moves right)`: whether a board moved with the reading of its moves."""
+    reading = boards.get("reading")
+    if not reading or not boards[moved]:
+        return ""
+    return f" ({reading[moved][way]} of them restating {way} moves right)"
 
 
 def _mean_test_clause(summary: dict) -> str:

@@ -101,20 +101,30 @@ def paired_scores(before: dict[str, float | None], after: dict[str, float | None
     return [float(before[k]) for k in keys], [float(after[k]) for k in keys]
 
 
-def board_transitions(before: dict[str, tuple[bool, float]], after: dict[str, tuple[bool, float]]) -> dict:
+def board_transitions(before: dict[str, tuple[bool, float]], after: dict[str, tuple[bool, float]],
+                      reads: dict[str, tuple[int, int]] | None = None) -> dict:
     """How paired chess answers moved between two runs, given (accepted by the evaluator, per-square score) per
     example id: `made_valid` (rejected before, accepted after), `made_invalid` (the reverse), `both_invalid`, and
     of the boards accepted in both runs the `better`, `worse` and `same` per-square scores.
 
     A rejected board scores 0 on every square, so a gain from mending rejected boards and one on boards that were
-    already valid move the mean alike; these counts tell them apart. Both runs must hold the same examples."""
+    already valid move the mean alike; these counts tell them apart. Given `reads` (per example id, how many
+    actions the answer restates right before and after), `reading` splits the better and the worse boards by
+    whether the answer after restates `more`, `fewer` or the `same` number of them right: reading the actions
+    apart from writing the board. Both runs must hold the same examples."""
     pairs_before, pairs_after = paired_outcomes(before, after)
     counts = dict.fromkeys(("made_valid", "made_invalid", "both_invalid", "better", "worse", "same"), 0)
-    for (was_valid, was), (is_valid, now) in zip(pairs_before, pairs_after):
+    reading = {moved: dict.fromkeys(("more", "fewer", "same"), 0) for moved in ("better", "worse")}
+    for key, (was_valid, was), (is_valid, now) in zip(before, pairs_before, pairs_after):
         if was_valid != is_valid:
             counts["made_valid" if is_valid else "made_invalid"] += 1
         elif not is_valid:
             counts["both_invalid"] += 1
         else:
-            counts["better" if now > was else "worse" if now < was else "same"] += 1
-    return {**counts, "count": len(pairs_before)}
+            moved = "better" if now > was else "worse" if now < was else "same"
+            counts[moved] += 1
+            if reads is not None and moved != "same":
+                read_before, read_after = reads[key]
+                reading[moved]["more" if read_after > read_before else "fewer" if read_after < read_before
+                               else "same"] += 1
+    return {**counts, "count": len(pairs_before), **({"reading": reading} if reads is not None else {})}

@@ -19,6 +19,12 @@ def restated_actions(response: str, domain: str) -> list[str]:
     return _STEP[domain].findall(response or "")
 
 
+def actions_restated_right(response: str, actions: list[str] | None, domain: str) -> int:
+    """How many of `actions` the answer restates right at their own step."""
+    steps = restated_actions(response, domain)
+    return sum(i < len(steps) and steps[i] == action for i, action in enumerate(actions or []))
+
+
 def transcription_by_position(records: list[dict], domain: str) -> list[float | None]:
     """Per action position (0-based), the share of records whose step at that position restates it right; None
     where no record has an action there."""
@@ -40,9 +46,7 @@ def transcription_rate(records: list[dict], domain: str) -> float | None:
     context, apart from tracking the state through them. None when no answer restates any."""
     correct = total = restated = 0
     for record in records:
-        steps = restated_actions(record.get("response"), domain)
-        restated += bool(steps)
-        for i, action in enumerate(record.get("actions") or []):
-            total += 1
-            correct += i < len(steps) and steps[i] == action
+        restated += bool(restated_actions(record.get("response"), domain))
+        total += len(record.get("actions") or [])
+        correct += actions_restated_right(record.get("response"), record.get("actions"), domain)
     return correct / total if total and restated else None

@@ -284,6 +284,13 @@ def test_board_transitions_tell_mended_boards_from_better_ones():
                                                 "worse": 1, "same": 1, "count": 6}
     with pytest.raises(ValueError, match="different examples"):
         board_transitions({"a": (True, 1.0)}, {"b": (True, 1.0)})
+    # with the moves each answer restates right, before and after: only boards accepted both times that moved count
+    reads = {"a": (0, 3), "b": (3, 0), "c": (2, 3), "d": (3, 3), "e": (1, 2), "f": (3, 1)}
+    assert board_transitions(before, after, reads)["reading"] == {"better": {"more": 1, "fewer": 0, "same": 0},
+                                                                  "worse": {"more": 0, "fewer": 0, "same": 1}}
+    reads["c"], reads["d"] = (3, 2), (3, 2)
+    assert board_transitions(before, after, reads)["reading"] == {"better": {"more": 0, "fewer": 1, "same": 0},
+                                                                  "worse": {"more": 0, "fewer": 1, "same": 0}}
 
 
 def test_samples_show_the_examples_grpo_fixed(tmp_path):

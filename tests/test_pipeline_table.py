@@ -81,7 +81,10 @@ def test_table_runs_every_setting_and_writes_its_outputs(table_run):
         assert ("grpo_vs_sft_p_changed" in entry) == (domain == "chess")
         if domain == "chess":  # every test board falls in exactly one of the transitions
             boards = entry["grpo_vs_sft_boards"]
-            assert sum(v for k, v in boards.items() if k not in ("count", "setting")) == boards["count"] == 4
+            assert sum(v for k, v in boards.items() if k not in ("count", "setting", "reading")) == boards["count"] == 4
+            # and every board that moved, by how it moved the reading of its moves
+            assert {moved: sum(ways.values()) for moved, ways in boards["reading"].items()} == {
+                "better": boards["better"], "worse": boards["worse"]}
         # every stage is recorded in the seconds (their values are bench/'s and the report's, not a test's)
         assert set(entry["seconds"]) == set(stages_of(configs[key])) | {"total"}
         setting_dir = out / key

@@ -182,7 +182,7 @@ def test_accuracy_figure_takes_bounds_that_miss_their_value_by_a_rounding_error(
 
 
 def test_transcription_rate_reads_the_action_of_each_step_in_every_demonstration_style():
-    from rewards.transcription import transcription_by_position, transcription_rate
+    from rewards.transcription import actions_restated_right, transcription_by_position, transcription_rate
     from sft_warmup.demonstrations import make_demonstration
 
     row = {"example_id": "e", "initial_state": 1, "actions": ["1 swap 2", "2 swap 3", "1 swap 3"],
@@ -195,6 +195,8 @@ def test_transcription_rate_reads_the_action_of_each_step_in_every_demonstration
         assert transcription_rate([{"response": wrong, "actions": row["actions"]}], "shell") == 2 / 3, style
         records = [{"response": answer, "actions": row["actions"]}, {"response": wrong, "actions": row["actions"][:2]}]
         assert transcription_by_position(records, "shell") == [1.0, 0.5, 1.0], style
+        assert actions_restated_right(wrong, row["actions"], "shell") == 2, style
+        assert actions_restated_right(answer, row["actions"][:1], "shell") == 1, style
     track = make_demonstration(row, "shell", "track")  # restates no action
     assert transcription_rate([{"response": track, "actions": row["actions"]}], "shell") is None
     chess_row = {"example_id": "c", "initial_state": "rnbqkbnr/pppppppp/8/8/8/8/PPPPPPPP/RNBQKBNR w KQkq - 0 1",
