@@ -357,7 +357,7 @@ def _reads(paths: Paths, domain: str, key: str) -> dict[str, tuple[int, int]]:
     """Per example id of setting `key`, how many of its actions the warm-up's and GRPO's answers restate right."""
     counts = {stage: {str(r["example_id"]): actions_restated_right(r["response"], r["actions"], domain)
                       for r in sample_responses(paths, stage, key, None)} for stage in ("sft", "grpo")}
-    return {key: (read, counts["grpo"].get(key, 0)) for key, read in counts["sft"].items()}
+    return {example: (read, counts["grpo"].get(example, 0)) for example, read in counts["sft"].items()}
 
 
 def actions_read_right(paths: Paths, domain: str, modalities: list[str]) -> dict:
