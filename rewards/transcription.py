@@ -21,7 +21,10 @@ def restated_actions(response: str, domain: str) -> list[str]:
 
 def actions_restated_right(response: str, actions: list[str] | None, domain: str) -> int:
     """How many of `actions` the answer restates right at their own step."""
-    steps = restated_actions(response, domain)
+    return _right_at_their_step(restated_actions(response, domain), actions)
+
+
+def _right_at_their_step(steps: list[str], actions: list[str] | None) -> int:
     return sum(i < len(steps) and steps[i] == action for i, action in enumerate(actions or []))
 
 
@@ -46,7 +49,8 @@ def transcription_rate(records: list[dict], domain: str) -> float | None:
     context, apart from tracking the state through them. None when no answer restates any."""
     correct = total = restated = 0
     for record in records:
-        restated += bool(restated_actions(record.get("response"), domain))
+        steps = restated_actions(record.get("response"), domain)
+        restated += bool(steps)
         total += len(record.get("actions") or [])
-        correct += actions_restated_right(record.get("response"), record.get("actions"), domain)
+        correct += _right_at_their_step(steps, record.get("actions"))
     return correct / total if total and restated else None
