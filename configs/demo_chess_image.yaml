@@ -1,6 +1,7 @@
 # Table 6.9's chess setting trained on image actions: the chess text recipe (configs/demo_chess_text.yaml) on move
 # images, with the shell image recipe's perception warm-up (configs/demo_shell_image.yaml) and a tracking warm-up
-# on text and image trajectories; GRPO trains on images alone, text actions held out.
+# on text and image trajectories in batches of one modality taking turns; GRPO trains on images alone, text
+# actions held out.
 output_dir: runs/demo_chess_image
 seed: 0
 num_threads: 2
@@ -58,16 +59,18 @@ sft:
   modality: mixed
   image_fraction: 0.5
   mix_per: trajectory
+  modality_batches: true   # each batch all text or all image trajectories, taking turns: no text one padded to the
+                           # images' length, a step about 1.5x cheaper (README). Seed 0 hands over at step 440
+                           # (validation 90.2%; test 85.0%), GRPO 91.2%, p = 5.7e-05; shuffled batches handed over
+                           # at step 480 (test 88.9%, GRPO 92.5%, p = 3.9e-04)
   # `e2e4 P: 2 PPPPPPPP -> PPPP1PPP, 4 8 -> 4P3` per move, as the text recipe: each move restated from its image,
   # then the ranks it changes, old then new
   demo_style: update
   trainable: language      # keeps what the perception warm-up taught the vision tower (see the shell image recipe)
   stop_check_modality: image  # stop once it tracks the moves of images, the trained modality
   stop_at_accuracy: 0.89   # per square, which scores an invalid board 0: on changed squares (70%) it handed over
-                           # boards a tenth of them invalid. At 0.9 checked every 40 steps seed 0 handed over at
-                           # step 520 (95.1%; test 90.4%), too good for GRPO to improve on (p = 0.47); this stops it
-                           # at step 500 (89.6%; test 87.7%, GRPO 91.5%, p < 1e-5). Seeds 1 and 2 hand over at
-                           # steps 600 and 460, too good and too weak for GRPO (README)
+                           # boards a tenth of them invalid. At 0.9 checked every 40 steps (shuffled batches) seed 0
+                           # handed over at step 520 (95.1%; test 90.4%), too good for GRPO to improve on (p = 0.47)
   stop_metric: accuracy
   stop_check_every: 20
   stop_check_from: 440     # a check decodes 100 image prompts (about 12 s); before step 440 no check of seeds 0-2
@@ -99,9 +102,9 @@ grpo:
   lr_scheduler_type: constant
   warmup_steps: 0
   per_device_train_batch_size: 48  # 6 prompts x 8 completions a step for 60 steps, as the chess text recipe: from
-                                   # the same seed-0 warm-up on a slower CPU, 92.5% per square (p = 0.0004) where
-                                   # 40 steps of 8 ended at 90.2% (p = 0.093), under the game start; from the
-                                   # seed-1 and seed-2 warm-ups neither reaches p < 0.01 (README)
+                                   # the seed-0 warm-up of shuffled batches on a slower CPU, 92.5% per square
+                                   # (p = 0.0004) where 40 steps of 8 ended at 90.2% (p = 0.093), under the game
+                                   # start; from the seed-1 and seed-2 warm-ups neither reaches p < 0.01 (README)
   gradient_accumulation_steps: 1
   num_generations: 8
   max_steps: 60

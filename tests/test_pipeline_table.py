@@ -8,7 +8,9 @@ import yaml
 from pipeline.config import ConfigError, load_config, validate
 from pipeline.table import DEFAULT_CONFIGS, SETTINGS, main, plan, run, seed_spread
 
-TOY_SFT = {"num_demonstrations": 8, "max_steps": 2, "per_device_train_batch_size": 4, "stop_check_every": 1,
+# batches of 2: the chess image warm-up takes turns between whole batches of text and of image trajectories
+# (modality_batches), and the 8 toy demonstrations hold 3 of one kind
+TOY_SFT = {"num_demonstrations": 8, "max_steps": 2, "per_device_train_batch_size": 2, "stop_check_every": 1,
            "stop_check_examples": 2, "stop_check_max_new_tokens": 6, "logging_steps": 1, "disable_tqdm": True}
 TOY_GRPO = {"num_train_trajectories": 8, "max_steps": 2, "per_device_train_batch_size": 8, "max_completion_length": 6,
             "eval_every_steps": 2, "eval_num_examples": 2, "eval_max_new_tokens": 6, "eval_batch_size": 2,
