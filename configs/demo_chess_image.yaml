@@ -74,7 +74,8 @@ sft:
   stop_metric: accuracy
   stop_check_every: 20
   stop_check_from: 440     # a check decodes 100 image prompts (about 12 s); before step 440 no check of seeds 0-2
-                           # read more than 85% per square; training is the same either way
+                           # read more than 85% per square (shuffled batches; taking turns, seed 0 read 90.2% at
+                           # its first check, 440); training is the same either way
   stop_check_examples: 100
   stop_check_max_new_tokens: 200
   dtype: float32
