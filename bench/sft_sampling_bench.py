@@ -5,7 +5,7 @@ batches, batches grouped by length (`train_sampling_strategy: group_by_length`) 
 turns (`modality_batches: true`), alternating rounds so that machine load drifts hit all alike, and prints the
 seconds per step and the ratios to shuffled. In a mixed batch every text trajectory is padded to the length of the
 image ones. Grouped, about ten batches of one modality come in a row, which changes what the warm-up learns
-(README), not only its speed; modality batches take turns step by step.
+(docs/four_settings.md), not only its speed; modality batches take turns step by step.
 
     python bench/sft_sampling_bench.py [--stage-config runs/demo_chess_image/stage_configs/sft.yaml
                                         --steps S --rounds 2 --num-threads 2]

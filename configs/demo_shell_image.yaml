@@ -101,7 +101,7 @@ grpo:
   warmup_steps: 10
   per_device_train_batch_size: 24    # 3 prompts x 8 completions per step: from the same three warm-ups on the AMD
                                      # EPYC, 99.6 / 94.0 / 99.8% at seeds 0-2 (4 prompts: 98.2 / 94.6 / 98.4), a
-                                     # step 1.23x as fast (4.04 s against 4.97 s the same hour, README)
+                                     # step 1.23x as fast (4.04 s against 4.97 s the same hour, docs/four_settings.md)
   gradient_accumulation_steps: 1
   num_generations: 8
   max_steps: 60
