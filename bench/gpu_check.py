@@ -47,6 +47,7 @@ if str(ROOT) not in sys.path:  # run as a script from a checkout
 import torch  # noqa: E402
 
 from common.cli import add_output_dir  # noqa: E402
+from common.files import write_atomic  # noqa: E402
 
 ARCHITECTURE = "gemma-3-4b-it"
 VISION_COUNTS = (10, 40, 160)
@@ -247,14 +248,15 @@ class InferencePhases:
 
 # -- the training phases ------------------------------------------------------------------------------------------
 def _config_file(name: str, strategy: str, output: Path) -> str:
-    """The paper config itself, or a copy that adds the FSDP2 settings (fsdp is a YAML-only setting here)."""
+    """The paper config itself, or a copy that adds the FSDP2 settings (fsdp is a YAML-only setting here). Every
+    rank writes the copy while the others may be reading it, so it is replaced in one step, never truncated."""
     path = ROOT / "configs" / f"{name}.yaml"
     if strategy != "fsdp":
         return str(path)
     derived = output / "configs" / f"{name}_fsdp.yaml"
     derived.parent.mkdir(parents=True, exist_ok=True)
-    derived.write_text(path.read_text() + "\n# bench/gpu_check.py --strategy fsdp\nfsdp: true\nfsdp_config:\n"
-                       "  version: 2\n")
+    write_atomic(derived, path.read_text() + "\n# bench/gpu_check.py --strategy fsdp\nfsdp: true\nfsdp_config:\n"
+                 "  version: 2\n")
     return str(derived)
 
 

@@ -54,6 +54,21 @@ def test_extrapolation_scales_decoding_by_tokens_and_training_by_sequence_length
     assert extrapolate({**found, "prompt_tokens": None}) is None
 
 
+def test_the_fsdp_config_copy_is_replaced_in_one_step_not_rewritten_in_place(tmp_path):
+    """Both ranks write the FSDP2 copy of a config while the other may be reading it: a rank that reads while
+    another writes must see a whole file, so the copy is replaced (a new file), never truncated and refilled."""
+    config_file = _gpu_check()._config_file
+    derived = tmp_path / "configs" / "grpo_shell_text_fsdp.yaml"
+    derived.parent.mkdir()
+    derived.write_text("earlier: copy\n")
+    with derived.open() as reader:  # a rank that opened the copy before this rank writes it
+        path = config_file("grpo_shell_text", "fsdp", tmp_path)
+        assert reader.read() == "earlier: copy\n"
+    assert Path(path) == derived and derived.read_text().endswith("fsdp: true\nfsdp_config:\n  version: 2\n")
+    assert sorted(p.name for p in derived.parent.iterdir()) == ["grpo_shell_text_fsdp.yaml"]
+    assert config_file("grpo_shell_text", "ddp", tmp_path) == str(ROOT / "configs" / "grpo_shell_text.yaml")
+
+
 def test_one_process_runs_every_phase(tmp_path, work):
     out = tmp_path / "check"
     records = _check(out, "--work", str(work))
