@@ -55,14 +55,15 @@ sft:
   num_demonstrations: 2500
   # half the trajectories with text moves, half with move images (whole trajectories, so each prompt is one or
   # the other): the text ones teach writing the board, which is the same on both, the image ones reading the
-  # moves in context. Image-only, stopped at 70% changed squares: 75.4% per square on the test split (docs/four_settings.md)
+  # moves in context. Image-only, stopped at 70% changed squares: 75.4% per square on the test split
+  # (docs/four_settings.md)
   modality: mixed
   image_fraction: 0.5
   mix_per: trajectory
   modality_batches: true   # each batch all text or all image trajectories, taking turns: no text one padded to the
-                           # images' length, a step about 1.5x cheaper (docs/four_settings.md). Seed 0 hands over at step 440
-                           # (validation 90.2%; test 85.0%), GRPO 91.2%, p = 5.7e-05; shuffled batches handed over
-                           # at step 480 (test 88.9%, GRPO 92.5%, p = 3.9e-04)
+                           # images' length, a step about 1.5x cheaper (docs/four_settings.md). Seed 0 hands over at
+                           # step 440 (validation 90.2%; test 85.0%), GRPO 91.2%, p = 5.7e-05; shuffled batches
+                           # handed over at step 480 (test 88.9%, GRPO 92.5%, p = 3.9e-04)
   # `e2e4 P: 2 PPPPPPPP -> PPPP1PPP, 4 8 -> 4P3` per move, as the text recipe: each move restated from its image,
   # then the ranks it changes, old then new
   demo_style: update
@@ -105,7 +106,8 @@ grpo:
   per_device_train_batch_size: 48  # 6 prompts x 8 completions a step for 60 steps, as the chess text recipe: from
                                    # the seed-0 warm-up of shuffled batches on a slower CPU, 92.5% per square
                                    # (p = 0.0004) where 40 steps of 8 ended at 90.2% (p = 0.093), under the game
-                                   # start; from the seed-1 and seed-2 warm-ups neither reaches p < 0.01 (docs/four_settings.md)
+                                   # start; from the seed-1 and seed-2 warm-ups neither reaches p < 0.01
+                                   # (docs/four_settings.md)
   gradient_accumulation_steps: 1
   num_generations: 8
   max_steps: 60

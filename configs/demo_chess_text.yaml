@@ -18,8 +18,8 @@ model:
   family: gemma3
   size: demo-narrow        # the demo model at half its MLP width: a warm-up step about 1.2x as fast
                            # (bench/model_size_bench.py) with as much learned per step; seeds 0-2 hand over at steps
-                           # 300, 300, 250 and meet every target in 620-705 s (docs/four_settings.md). The figures in the comments
-                           # below were measured at size `demo`
+                           # 300, 300, 250 and meet every target in 620-705 s (docs/four_settings.md). The figures
+                           # in the comments below were measured at size `demo`
 
 evaluation:
   limit: 500
@@ -70,7 +70,8 @@ grpo:
   per_device_train_batch_size: 48   # 6 prompts x 8 completions a step: at 4 prompts a step (32) GRPO met the targets
                                    # at seed 0 only (seed 1 88.2% per square, seed 2 88.0%, a loss), and at 80 steps
                                    # of 4 prompts, as many prompts in all, still at seed 0 only; 6 met them at seeds
-                                   # 0-2 on a slower CPU as 8 did, GRPO about 100 s shorter at seeds 0 and 1 (docs/four_settings.md)
+                                   # 0-2 on a slower CPU as 8 did, GRPO about 100 s shorter at seeds 0 and 1
+                                   # (docs/four_settings.md)
   gradient_accumulation_steps: 1
   num_generations: 8
   max_steps: 60             # GRPO mends the final FENs the evaluator rejects, a few a step: seed 0 on a slower CPU
