@@ -88,6 +88,7 @@ def seed_spread(entries: list[dict]) -> dict:
 def run(config_paths: list[str], output_dir: str, seeds: list[int], force: bool = False, log=None) -> dict:
     from pipeline import demo
     from pipeline.table_report import write_table
+    from pipeline.targets import table_checks
 
     configs, by_seed = plan(config_paths, output_dir, seeds)
     summaries: dict[str, dict] = {}
@@ -105,6 +106,8 @@ def run(config_paths: list[str], output_dir: str, seeds: list[int], force: bool 
     if seed_runs:
         result["seeds"] = {"setting": SEED_SETTING, "runs": seed_runs,
                            "spread": seed_spread(list(seed_runs.values()))}
+    checks = table_checks(result)
+    result["targets"] = {"met": sum(check["met"] for check in checks), "of": len(checks), "checks": checks}
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "summary.json", result)

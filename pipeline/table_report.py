@@ -8,6 +8,7 @@ from common.machine import PROBE_SIZE
 from pipeline.config import TRAINED_MODALITIES as MODALITIES  # text and image: the columns of Table 6.9
 from pipeline.config import warmup_is_mixed  # a warm-up on both: what its held-out modality is held out of
 from pipeline.report import CHESS_METRICS, DOMAIN_NAMES, PAPER_ROWS, interval_errors, metric_cell
+from pipeline.targets import targets_section
 
 STAGES = ("base", "sft", "grpo")
 STAGE_NAMES = {"base": "base", "sft": "SFT warm-up", "grpo": "GRPO"}
@@ -213,7 +214,7 @@ def table_figure(path: Path, summaries: dict) -> Path:
 
 
 def write_table(out: Path, summaries: dict, configs: dict) -> Path:
-    settings = {k: v for k, v in summaries.items() if k != "seeds"}
+    settings = {k: v for k, v in summaries.items() if k not in ("seeds", "targets")}
     figure = table_figure(out / "table.png", settings)
     actions = {key: config["data"]["num_actions"] for key, config in configs.items()}
     limits = {config["evaluation"]["limit"] for config in configs.values()}
@@ -243,6 +244,8 @@ def write_table(out: Path, summaries: dict, configs: dict) -> Path:
     lines += [f"![table]({figure.name})", ""]
     if "seeds" in summaries:
         lines += seeds_section(summaries["seeds"])
+    if "targets" in summaries:
+        lines += targets_section(summaries["targets"]["checks"])
     lines += seconds_section(settings)
     lines += ["Each setting's own report (training curves, samples): " +
               ", ".join(f"[{k}]({k}/report.md)" for k in settings) + ".", ""]

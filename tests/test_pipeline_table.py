@@ -65,7 +65,7 @@ def test_table_runs_every_setting_and_writes_its_outputs(table_run):
     for name in ("report.md", "table.png", "summary.json"):
         assert (out / name).stat().st_size > 0
     saved = json.loads((out / "summary.json").read_text())
-    assert [key for key in saved if key != "seeds"] == list(SETTINGS)
+    assert [key for key in saved if key not in ("seeds", "targets")] == list(SETTINGS)
     for key in SETTINGS:
         domain, trained = key.split("-")
         entry = saved[key]
@@ -105,10 +105,16 @@ def test_table_runs_every_setting_and_writes_its_outputs(table_run):
     assert seeds["runs"]["1"]["output_dir"] == str(out / "shell-text-seed1")
     assert seeds["spread"]["grpo"]["count"] == 2
     assert seeds["runs"]["1"]["machine"]["start"]["threads"] == configs["shell-text"]["num_threads"]
+    # the targets are checked on every setting, the whole table's time and each seed
+    checks = saved["targets"]["checks"]
+    assert saved["targets"]["of"] == len(checks) and saved["targets"]["met"] == sum(c["met"] for c in checks)
+    assert {c["setting"] for c in checks} == set(SETTINGS) | {"table", "shell-text seed 0", "shell-text seed 1"}
+    table = next(c for c in checks if c["setting"] == "table")
+    assert table["value"] == pytest.approx(sum(saved[key]["seconds"]["total"] for key in SETTINGS))
     report = (out / "report.md").read_text()
     for text in ("**Shell Game, tiny models", "**Chess, tiny models", "92.2 ± 2.4", "97.1 ± 0.2", "Game start",
                  "McNemar", "Wilcoxon", "Transfer:", "shell-text over seeds", "![table](table.png)",
-                 "| matmul probe, GFLOP/s at start / end |"):
+                 "| matmul probe, GFLOP/s at start / end |", "## Targets", f"of {len(checks)} targets met"):
         assert text in report, text
 
 
