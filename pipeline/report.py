@@ -16,6 +16,7 @@ from pipeline.config import setting_key, warmup_is_mixed
 from pipeline.stages import Paths, describe, example_scores, game_start_baseline, sample_responses, trainer_log
 from pipeline.stats import (
     board_transitions, mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon)
+from pipeline.targets import setting_checks, targets_section
 from rewards.invalid_boards import invalid_causes
 from rewards.transcription import actions_restated_right, transcription_rate
 
@@ -427,10 +428,20 @@ def significance_line(summary: dict, domain: str, trained: str) -> str:
     square, changed = summary["grpo_vs_sft"], summary["grpo_vs_sft_changed"]
     return (f"GRPO vs warm-up on the same {square['count']} {trained} examples ({square['test']}): per-square "
             f"scores {square['improved']} better, {square['worsened']} worse, mean difference "
-            f"{100 * square['mean_difference']:+.2f} points, p = {square['p_value']:.3g}; changed-square scores "
-            f"({changed['count']} boards with a changed square) {changed['improved']} better, {changed['worsened']} "
-            f"worse, mean difference {100 * changed['mean_difference']:+.2f} points, p = {changed['p_value']:.3g}."
-            + _mean_test_clause(summary) + _boards_clause(summary))
+            f"{100 * square['mean_difference']:+.2f} points, {_ranks(square)}p = {square['p_value']:.3g}; "
+            f"changed-square scores ({changed['count']} boards with a changed square) {changed['improved']} better, "
+            f"{changed['worsened']} worse, mean difference {100 * changed['mean_difference']:+.2f} points, "
+            f"{_ranks(changed)}p = {changed['p_value']:.3g}." + _mean_test_clause(summary) + _boards_clause(summary))
+
+
+def _ranks(test: dict) -> str:
+    """The signed ranks' lean, which is the direction Wilcoxon's p is for (older summaries lack the sums)."""
+    if "positive_rank_sum" not in test:
+        return ""
+    positive, negative = test["positive_rank_sum"], test["negative_rank_sum"]
+    lean = "GRPO's way" if positive > negative else "against GRPO" if negative > positive else "neither way"
+    return (f"rank sums {test['positive_rank_sum']:,.0f} better / {test['negative_rank_sum']:,.0f} worse "
+            f"({lean}), ")
 
 
 def _boards_clause(summary: dict) -> str:
@@ -468,6 +479,7 @@ def write_report(config: dict, paths: Paths, seconds: dict, machine: dict | None
     curves = write_curves(paths, checks, perception_checks)
     write_samples(paths, domain, modalities, config["evaluation"]["samples_per_stage"], trained)
     n = config["evaluation"]["limit"]
+    before_report = sum(v for k, v in seconds.items() if k != "report")
     name = DOMAIN_NAMES[domain]
     metric = "accuracy" if domain == "shell" else "per-square accuracy"
     lines = [
@@ -497,6 +509,7 @@ def write_report(config: dict, paths: Paths, seconds: dict, machine: dict | None
         "",
         f"![accuracy]({figure.name})",
         "",
+        *targets_section(setting_checks(setting_key(config), {**summary, "seconds": {"total": before_report}})),
         "## Training curves",
         "",
     ]
@@ -514,7 +527,7 @@ def write_report(config: dict, paths: Paths, seconds: dict, machine: dict | None
         "",
         "| Stage | Seconds |", "|---|---|",
         *[f"| {stage} | {value:.1f} |" for stage, value in seconds.items() if stage != "report"],
-        f"| total (before the report) | {sum(v for k, v in seconds.items() if k != 'report'):.1f} |",
+        f"| total (before the report) | {before_report:.1f} |",
         "",
         *([probe_line(machine["start"], machine.get("end")), ""] if machine else []),
     ]

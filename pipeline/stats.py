@@ -42,7 +42,7 @@ def paired_wilcoxon(before: list[float], after: list[float]) -> dict:
     treatment); ranks of tied differences are averaged and the normal approximation corrects for ties, which
     are common here (many boards differ by exactly one square). With no non-zero difference p is 1.
     """
-    from scipy.stats import wilcoxon
+    from scipy.stats import rankdata, wilcoxon
 
     if len(before) != len(after):
         raise ValueError(f"paired scores differ in length: {len(before)} vs {len(after)}")
@@ -54,8 +54,14 @@ def paired_wilcoxon(before: list[float], after: list[float]) -> dict:
         p_value = 1.0
     else:
         p_value = float(wilcoxon(differences, zero_method="wilcox", correction=False, method="approx").pvalue)
+    # the direction the test measures: the mean can rise while the ranks lean the other way
+    nonzero = [d for d in differences if d != 0]
+    ranks = rankdata([abs(d) for d in nonzero]) if nonzero else []
+    positive = float(sum(rank for rank, d in zip(ranks, nonzero) if d > 0))
+    negative = float(sum(rank for rank, d in zip(ranks, nonzero) if d < 0))
     return {"improved": improved, "worsened": worsened, "count": len(differences), "mean_difference": mean,
-            "p_value": min(1.0, p_value), "test": WILCOXON}
+            "positive_rank_sum": positive, "negative_rank_sum": negative, "p_value": min(1.0, p_value),
+            "test": WILCOXON}
 
 
 SIGN_FLIP = "paired sign-flip permutation test of the mean difference (two-sided, {resamples:,} resamples, seed {seed})"

@@ -34,10 +34,20 @@ def _time_check(setting: str, seconds: float | None, limit: float, what: str) ->
     return _check(setting, what, "seconds", seconds, limit, seconds <= limit, share=seconds / limit)
 
 
+def _ranks_favour_grpo(summary: dict) -> bool:
+    """Whether the signed-rank test leans GRPO's way (chess): a significant p with more rank on the boards GRPO made
+    worse is a significant loss, even where the mean rose by mending a few rejected boards."""
+    test = summary.get("grpo_vs_sft", {})
+    if "positive_rank_sum" not in test:
+        return "improved" not in test  # McNemar (shell): the accuracies' order is the direction
+    return test["positive_rank_sum"] > test["negative_rank_sum"]
+
+
 def setting_checks(key: str, summary: dict) -> list[dict]:
     """The checks of one setting (`<domain>-<trained modality>`) from its demo summary."""
     domain = key.split("-", 1)[0]
     grpo = summary["accuracy"]["grpo"][key]
+    sft = summary["accuracy"]["sft"].get(key)
     p = summary.get("grpo_vs_sft_p")
     checks = []
     if domain == "shell":
@@ -46,14 +56,14 @@ def setting_checks(key: str, summary: dict) -> list[dict]:
                              grpo is not None and grpo >= threshold))
     else:
         changed = summary["grpo"][key].get("changed_square_accuracy")
-        start = summary["grpo"]["game_start_baseline"].get("accuracy")
+        start = summary["grpo"].get("game_start_baseline", {}).get("accuracy")
         checks.append(_check(key, f"changed-square accuracy after GRPO >= {CHANGED_SQUARES:.0%}", "accuracy", changed,
                              CHANGED_SQUARES, changed is not None and changed >= CHANGED_SQUARES))
         checks.append(_check(key, "per-square accuracy after GRPO above the game start", "above", grpo, start,
                              None not in (grpo, start) and grpo > start))
     test = "McNemar" if domain == "shell" else "Wilcoxon, per square"
     checks.append(_check(key, f"GRPO above its warm-up, p < {P_VALUE} ({test})", "p", p, P_VALUE,
-                         None not in (p, grpo) and p < P_VALUE and grpo > summary["accuracy"]["sft"][key]))
+                         None not in (p, grpo, sft) and p < P_VALUE and grpo > sft and _ranks_favour_grpo(summary)))
     limit = SECONDS[key]
     checks.append(_time_check(key, summary.get("seconds", {}).get("total"), limit,
                               f"wall time <= {limit // 60} min"))
@@ -63,10 +73,12 @@ def setting_checks(key: str, summary: dict) -> list[dict]:
 def seed_checks(seeds: dict) -> list[dict]:
     """Shell text at every seed of `seeds` (the table's `seeds` entry): the whole pipeline reaches SEED_ACCURACY."""
     setting = seeds["setting"]
-    return [_check(f"{setting} seed {seed}", f"accuracy after GRPO >= {SEED_ACCURACY:.0%}", "accuracy",
-                   run["accuracy"]["grpo"],
-                   SEED_ACCURACY, run["accuracy"]["grpo"] >= SEED_ACCURACY)
-            for seed, run in seeds["runs"].items()]
+    checks = []
+    for seed, run in seeds["runs"].items():
+        accuracy = run["accuracy"]["grpo"]
+        checks.append(_check(f"{setting} seed {seed}", f"accuracy after GRPO >= {SEED_ACCURACY:.0%}", "accuracy",
+                             accuracy, SEED_ACCURACY, accuracy is not None and accuracy >= SEED_ACCURACY))
+    return checks
 
 
 def table_checks(result: dict) -> list[dict]:

@@ -52,6 +52,11 @@ def test_demo_writes_the_report_folder(demo_run):
     assert "ran to the end without reaching its stop accuracy; last check at step 2" in report
     assert "+ GRPO text" in report and "Gemma 3 4B IT (base)" in report and "37.6 ± 4.2" in report
     assert report.count("\n| ") >= 9  # header, three stages, five paper rows
+    # the setting's targets, each measured against the run's own figures (the toy run's accuracy after GRPO)
+    targets = report.split("## Targets")[1].split("## Training curves")[0]
+    accuracy = json.loads((out / "summary.json").read_text())["accuracy"]["grpo"]["shell-text"]
+    assert f"| shell-text | accuracy after GRPO >= 95% | {accuracy:.1%} |" in targets
+    assert "| shell-text | wall time <= 10 min |" in targets and " of 3 targets met" in targets
 
 
 def test_summary_has_one_evaluation_per_stage(demo_run):
@@ -243,12 +248,15 @@ def test_wilcoxon_worked_cases():
     # the zeros are dropped: the same p as scipy on the four non-zero differences
     expected = wilcoxon([0.25, 0.1, -0.1, 0.4], correction=False, method="approx").pvalue
     assert result["p_value"] == pytest.approx(expected)
+    # ranks of |d|: 0.1 and 0.1 share 1.5, 0.25 is 3, 0.4 is 4; the one worse board holds a 1.5
+    assert (result["positive_rank_sum"], result["negative_rank_sum"]) == (8.5, 1.5)
     assert paired_wilcoxon(before, after[::-1][::-1])["p_value"] == result["p_value"]
     assert paired_wilcoxon([0.3, 0.4], [0.3, 0.4])["p_value"] == 1.0  # no difference at all
     # 40 boards all better: far below 0.01; all worse: the same two-sided p
     up = paired_wilcoxon([0.5] * 40, [0.5 + 0.01 * (i + 1) for i in range(40)])
     down = paired_wilcoxon([0.5 + 0.01 * (i + 1) for i in range(40)], [0.5] * 40)
     assert up["p_value"] < 1e-6 and up["p_value"] == pytest.approx(down["p_value"])
+    assert up["negative_rank_sum"] == down["positive_rank_sum"] == 0.0 and up["positive_rank_sum"] == 820.0
     with pytest.raises(ValueError, match="length"):
         paired_wilcoxon([0.1], [0.1, 0.2])
 

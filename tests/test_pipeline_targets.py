@@ -9,8 +9,11 @@ def shell(key="shell-text", sft=0.9, grpo=0.99, p=1e-5, total=300.0) -> dict:
     return {"accuracy": {"sft": {key: sft}, "grpo": {key: grpo}}, "grpo_vs_sft_p": p, "seconds": {"total": total}}
 
 
-def chess(key="chess-text", sft=0.85, grpo=0.92, changed=0.8, start=0.9088, p=1e-4, total=700.0) -> dict:
+def chess(key="chess-text", sft=0.85, grpo=0.92, changed=0.8, start=0.9088, p=1e-4, total=700.0,
+          ranks=(900.0, 300.0)) -> dict:
+    wilcoxon = {"improved": 40, "worsened": 20, "positive_rank_sum": ranks[0], "negative_rank_sum": ranks[1]}
     return {"accuracy": {"sft": {key: sft}, "grpo": {key: grpo}}, "grpo_vs_sft_p": p, "seconds": {"total": total},
+            "grpo_vs_sft": wilcoxon,
             "grpo": {key: {"accuracy": grpo, "changed_square_accuracy": changed},
                      "game_start_baseline": {"accuracy": start}}}
 
@@ -39,6 +42,8 @@ def test_each_shell_text_target_fails_on_its_own(summary, failed):
     (chess(changed=0.699), "changed-square accuracy after GRPO >= 70%"),
     (chess(grpo=0.9088), "per-square accuracy after GRPO above the game start"),  # above, not equal
     (chess(p=0.02), "GRPO above its warm-up, p < 0.01 (Wilcoxon, per square)"),
+    # the mean rose (a few rejected boards mended) but the signed ranks lean to the boards made worse: a loss
+    (chess(ranks=(300.0, 900.0)), "GRPO above its warm-up, p < 0.01 (Wilcoxon, per square)"),
     (chess(total=901.0), "wall time <= 15 min"),
 ])
 def test_each_chess_target_fails_on_its_own(summary, failed):
@@ -59,6 +64,13 @@ def test_missing_seconds_or_metrics_are_not_met():
     assert time["value"] is None and not time["met"]
     no_start = chess(start=None)
     assert not met(setting_checks("chess-text", no_start))["per-square accuracy after GRPO above the game start"]
+    no_direction = chess()
+    del no_direction["grpo_vs_sft"]["positive_rank_sum"]  # a summary from before the rank sums were recorded
+    assert not met(setting_checks("chess-text", no_direction))["GRPO above its warm-up, p < 0.01 (Wilcoxon, per square)"]
+    no_warmup = shell(sft=None)
+    assert not met(setting_checks("shell-text", no_warmup))["GRPO above its warm-up, p < 0.01 (McNemar)"]
+    seeds = {"setting": "shell-text", "runs": {"0": {"accuracy": {"grpo": None}}}}
+    assert not table_checks({"seeds": seeds})[0]["met"]
 
 
 def test_the_whole_table_is_timed_only_with_all_four_settings_and_seeds_are_checked_each():
