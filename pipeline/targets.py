@@ -1,8 +1,9 @@
 """What the miniature of Table 6.9 sets out to show, checked against the runs that `make table` wrote.
 
 Each check is a dict: `setting`, `target` (in words), `kind` (`accuracy`, `above`, `p` or `seconds`), `value`
-and `threshold` (fractions, a p-value or seconds), `met`. Accuracies come from the trained modality on the test split; the held-out modality has no target (the
-paper found no transfer, and whether the tiny models transfer is a finding, not a goal). Seconds are the stage
+and `threshold` (fractions, a p-value or seconds), `met`. Accuracies come from the trained modality on the test
+split; the held-out modality has no target (the paper found no transfer, and whether the tiny models transfer is
+a finding, not a goal). Seconds are the stage
 seconds the runs recorded on the machine they ran on (installation not counted), so a time check says what this
 machine took, and `share` says how much of the limit it used: a run within two thirds of its limit
 (`HEADROOM`) leaves room for a slower machine of the same kind.
@@ -35,12 +36,11 @@ def _time_check(setting: str, seconds: float | None, limit: float, what: str) ->
 
 
 def _ranks_favour_grpo(summary: dict) -> bool:
-    """Whether the signed-rank test leans GRPO's way (chess): a significant p with more rank on the boards GRPO made
-    worse is a significant loss, even where the mean rose by mending a few rejected boards."""
+    """Whether chess's signed-rank test leans GRPO's way: a significant p with more rank on the boards GRPO made
+    worse is a significant loss, even where the mean rose by mending a few rejected boards. A record without the
+    rank sums (written before they were) does not count as a gain."""
     test = summary.get("grpo_vs_sft", {})
-    if "positive_rank_sum" not in test:
-        return "improved" not in test  # McNemar (shell): the accuracies' order is the direction
-    return test["positive_rank_sum"] > test["negative_rank_sum"]
+    return "positive_rank_sum" in test and test["positive_rank_sum"] > test["negative_rank_sum"]
 
 
 def setting_checks(key: str, summary: dict) -> list[dict]:
@@ -63,7 +63,8 @@ def setting_checks(key: str, summary: dict) -> list[dict]:
                              None not in (grpo, start) and grpo > start))
     test = "McNemar" if domain == "shell" else "Wilcoxon, per square"
     checks.append(_check(key, f"GRPO above its warm-up, p < {P_VALUE} ({test})", "p", p, P_VALUE,
-                         None not in (p, grpo, sft) and p < P_VALUE and grpo > sft and _ranks_favour_grpo(summary)))
+                         None not in (p, grpo, sft) and p < P_VALUE and grpo > sft
+                         and (domain == "shell" or _ranks_favour_grpo(summary))))  # McNemar: the accuracies' order
     limit = SECONDS[key]
     checks.append(_time_check(key, summary.get("seconds", {}).get("total"), limit,
                               f"wall time <= {limit // 60} min"))

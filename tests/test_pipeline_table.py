@@ -95,7 +95,8 @@ def test_table_runs_every_setting_and_writes_its_outputs(table_run):
         assert ("rejected by the warm-up and accepted after GRPO" in report) == (domain == "chess")
         if domain == "chess":  # the signed ranks' lean, which Wilcoxon's p is about, beside the mean
             test = entry["grpo_vs_sft"]
-            assert f"rank sums {test['positive_rank_sum']:,.0f} better / {test['negative_rank_sum']:,.0f} worse" in report
+            sums = f"rank sums {test['positive_rank_sum']:,.0f} better / {test['negative_rank_sum']:,.0f} worse"
+            assert sums in report
         marker = json.loads((setting_dir / "stages" / "sft.json").read_text())
         assert marker["setting"] == key
         # the reward follows the domain

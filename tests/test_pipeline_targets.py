@@ -66,7 +66,8 @@ def test_missing_seconds_or_metrics_are_not_met():
     assert not met(setting_checks("chess-text", no_start))["per-square accuracy after GRPO above the game start"]
     no_direction = chess()
     del no_direction["grpo_vs_sft"]["positive_rank_sum"]  # a summary from before the rank sums were recorded
-    assert not met(setting_checks("chess-text", no_direction))["GRPO above its warm-up, p < 0.01 (Wilcoxon, per square)"]
+    wilcoxon = "GRPO above its warm-up, p < 0.01 (Wilcoxon, per square)"
+    assert not met(setting_checks("chess-text", no_direction))[wilcoxon]
     no_warmup = shell(sft=None)
     assert not met(setting_checks("shell-text", no_warmup))["GRPO above its warm-up, p < 0.01 (McNemar)"]
     seeds = {"setting": "shell-text", "runs": {"0": {"accuracy": {"grpo": None}}}}
@@ -93,7 +94,8 @@ def test_the_report_section_names_what_is_not_met_and_what_lacks_headroom():
     checks = (setting_checks("shell-text", shell(total=SECONDS["shell-text"] * HEADROOM + 1))
               + setting_checks("chess-text", chess(changed=0.5)))
     lines = "\n".join(targets_section(checks))
-    assert "| shell-text | wall time <= 10 min | 401 s (67% of the limit) | yes, above two thirds of the limit |" in lines
+    assert ("| shell-text | wall time <= 10 min | 401 s (67% of the limit) | yes, above two thirds of the limit |"
+            in lines)
     assert "| chess-text | changed-square accuracy after GRPO >= 70% | 50.0% | **no** |" in lines
     assert "90.9% (game start 90.9%)" not in lines and "92.0% (game start 90.9%)" in lines
     assert f"{len(checks) - 1} of {len(checks)} targets met" in lines
