@@ -15,7 +15,7 @@ from common.machine import probe_line
 from pipeline.config import setting_key, warmup_is_mixed
 from pipeline.stages import Paths, describe, example_scores, game_start_baseline, sample_responses, trainer_log
 from pipeline.stats import (
-    board_transitions, mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon)
+    board_transitions, mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon, rank_lean)
 from pipeline.targets import setting_checks, targets_section
 from rewards.invalid_boards import invalid_causes
 from rewards.transcription import actions_restated_right, transcription_rate
@@ -436,12 +436,11 @@ def significance_line(summary: dict, domain: str, trained: str) -> str:
 
 def _ranks(test: dict) -> str:
     """The signed ranks' lean, which is the direction Wilcoxon's p is for (older summaries lack the sums)."""
-    if "positive_rank_sum" not in test:
+    lean = rank_lean(test)
+    if lean is None:
         return ""
-    positive, negative = test["positive_rank_sum"], test["negative_rank_sum"]
-    lean = "GRPO's way" if positive > negative else "against GRPO" if negative > positive else "neither way"
-    return (f"rank sums {test['positive_rank_sum']:,.0f} better / {test['negative_rank_sum']:,.0f} worse "
-            f"({lean}), ")
+    words = {"after": "GRPO's way", "before": "against GRPO", "neither": "neither way"}[lean]
+    return f"rank sums {test['positive_rank_sum']:,.0f} better / {test['negative_rank_sum']:,.0f} worse ({words}), "
 
 
 def _boards_clause(summary: dict) -> str:

@@ -64,6 +64,15 @@ def paired_wilcoxon(before: list[float], after: list[float]) -> dict:
             "test": WILCOXON}
 
 
+def rank_lean(test: dict) -> str | None:
+    """Which way a paired_wilcoxon record's signed ranks lean (`after`, `before` or `neither`): the direction its
+    two-sided p is for. None for a record without the rank sums (written before they were)."""
+    if "positive_rank_sum" not in test:
+        return None
+    positive, negative = test["positive_rank_sum"], test["negative_rank_sum"]
+    return "after" if positive > negative else "before" if negative > positive else "neither"
+
+
 SIGN_FLIP = "paired sign-flip permutation test of the mean difference (two-sided, {resamples:,} resamples, seed {seed})"
 
 

@@ -39,8 +39,9 @@ def _ranks_favour_grpo(summary: dict) -> bool:
     """Whether chess's signed-rank test leans GRPO's way: a significant p with more rank on the boards GRPO made
     worse is a significant loss, even where the mean rose by mending a few rejected boards. A record without the
     rank sums (written before they were) does not count as a gain."""
-    test = summary.get("grpo_vs_sft", {})
-    return "positive_rank_sum" in test and test["positive_rank_sum"] > test["negative_rank_sum"]
+    from pipeline.stats import rank_lean
+
+    return rank_lean(summary.get("grpo_vs_sft", {})) == "after"
 
 
 def setting_checks(key: str, summary: dict) -> list[dict]:

@@ -113,6 +113,7 @@ def test_table_runs_every_setting_and_writes_its_outputs(table_run):
     checks = saved["targets"]["checks"]
     assert saved["targets"]["of"] == len(checks) and saved["targets"]["met"] == sum(c["met"] for c in checks)
     assert {c["setting"] for c in checks} == set(SETTINGS) | {"table", "shell-text seed 0", "shell-text seed 1"}
+    # the whole table's check sums the settings' recorded totals (bookkeeping; no duration is asserted)
     table = next(c for c in checks if c["setting"] == "table")
     assert table["value"] == pytest.approx(sum(saved[key]["seconds"]["total"] for key in SETTINGS))
     report = (out / "report.md").read_text()
