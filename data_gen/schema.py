@@ -99,3 +99,21 @@ def select_prefix_rows(rows: Iterable[dict], num_actions: int, limit: int | None
 def select_prefixes(rows: Iterable[dict], num_actions: int, limit: int | None) -> list[dict]:
     """The official selection: walk rows in order, truncate, skip repeated prefixes, stop at `limit`."""
     return [row for _, row in select_prefix_rows(rows, num_actions, limit)]
+
+
+def balance_openings(rows: list[dict], limit: int) -> list[dict]:
+    """Up to `limit` rows drawn in turn from each opening (initial state and first action), each in split order.
+
+    A model that always slips on one opening scores a check's share of that opening: in split order a small
+    sample may hold it at half its share of the test split, or not at all.
+    """
+    groups: dict[tuple, list[dict]] = {}
+    for row in rows:
+        groups.setdefault((str(row["initial_state"]), str(row["actions"][0]) if row["actions"] else ""), []).append(row)
+    queues = list(groups.values())
+    selected: list[dict] = []
+    for depth in range(max((len(queue) for queue in queues), default=0)):
+        for queue in queues:
+            if depth < len(queue) and len(selected) < limit:
+                selected.append(queue[depth])
+    return selected

@@ -66,6 +66,9 @@ class ScriptArguments(TrainingScriptArguments):
         "help": "no stop_at_accuracy check before this step (checks stay on multiples of stop_check_every): a "
                 "warm-up that cannot have learned yet spends no time decoding"})
     stop_check_examples: int = field(default=100, metadata={"help": "validation examples decoded per check"})
+    stop_check_balanced: bool = field(default=False, metadata={
+        "help": "draw a tracking check's examples in turn from each opening (initial state and first action) of "
+                "the validation split instead of its first rows"})
     stop_after_checks: int = field(default=1, metadata={
         "help": "consecutive checks at or above stop_at_accuracy before the warm-up stops (a perception warm-up "
                 "that stops at the first perfect check may only just tell its images apart)"})

@@ -53,7 +53,7 @@ class AccuracyStop(TrainerCallback):
         from data_gen.loader import load_split
         from data_gen.mixing import row_modality
         from data_gen.prompts import DEFAULT_STYLE, build_prompt
-        from data_gen.schema import select_prefixes
+        from data_gen.schema import balance_openings, select_prefixes
 
         task = getattr(script_args, "task", "tracking")
         check_modality = getattr(script_args, "stop_check_modality", None) or script_args.modality
@@ -62,7 +62,11 @@ class AccuracyStop(TrainerCallback):
                           image_size=script_args.image_size)
         if task == "perception":
             return cls.for_perception(script_args, rows, processor, output_dir)
-        selected = select_prefixes(rows, script_args.num_actions, min(script_args.stop_check_examples, len(rows)))
+        count = min(script_args.stop_check_examples, len(rows))
+        if getattr(script_args, "stop_check_balanced", False):
+            selected = balance_openings(select_prefixes(rows, script_args.num_actions, None), count)
+        else:
+            selected = select_prefixes(rows, script_args.num_actions, count)
         prompts = []
         for row in selected:
             modality, fraction = row_modality(str(row["example_id"]), check_modality, script_args.image_fraction,

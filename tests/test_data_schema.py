@@ -1,6 +1,6 @@
 import pytest
 
-from data_gen.schema import COLUMNS, select_prefixes, truncate_row
+from data_gen.schema import COLUMNS, balance_openings, select_prefixes, truncate_row
 
 
 def _row(i, actions, initial=1):
@@ -31,6 +31,16 @@ def test_select_prefixes_skips_repeated_prefixes_in_order_and_fails_when_short()
     assert len(select_prefixes(rows, 2, limit=None)) == 3
     with pytest.raises(ValueError, match="only 2 unique"):
         select_prefixes(rows, 1, limit=3)
+
+
+def test_balance_openings_takes_each_opening_in_turn_in_split_order():
+    rows = [_row(0, ["1 swap 2"]), _row(1, ["1 swap 2"]), _row(2, ["1 swap 2"]), _row(3, ["2 swap 3"]),
+            _row(4, ["1 swap 2"], initial=3), _row(5, ["2 swap 3"])]
+    picked = balance_openings(rows, 5)
+    # openings in order of first appearance: (1, 1 swap 2) r0 r1 r2, (1, 2 swap 3) r3 r5, (3, 1 swap 2) r4
+    assert [r["example_id"] for r in picked] == ["r0", "r3", "r4", "r1", "r5"]
+    assert [r["example_id"] for r in balance_openings(rows, 10)] == ["r0", "r3", "r4", "r1", "r5", "r2"]
+    assert balance_openings(rows, 0) == [] and balance_openings([], 3) == []
 
 
 def test_columns_are_the_metbench_schema():

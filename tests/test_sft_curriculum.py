@@ -102,6 +102,28 @@ def test_stop_check_decodes_validation_prompts_and_keeps_training_below_the_thre
     assert len((tmp_path / LOG_FILE).read_text().splitlines()) == 1
 
 
+def test_a_balanced_stop_check_takes_the_openings_in_turn(shell_dataset_dir, tmp_path):
+    from data_gen.schema import select_prefixes
+
+    rows = select_prefixes(load_split("shell", str(shell_dataset_dir), "validation", images=False), 10, None)
+    openings = [(row["initial_state"], row["actions"][0]) for row in rows]
+    firsts = list(dict.fromkeys(openings))  # in the order the split first shows them
+    count = len(firsts) + 1
+    again = next(opening for opening in firsts if openings.count(opening) > 1)
+    assert openings[:count] != firsts + [again]  # in split order, another opening comes twice first
+
+    def checked(**balanced):
+        args = ScriptArguments(dataset_path=str(shell_dataset_dir), num_actions=10, stop_at_accuracy=0.5,
+                               stop_check_examples=count, **balanced)
+        args.validate()
+        stop = AccuracyStop.from_script_args(args, None, str(shell_dataset_dir), str(tmp_path))
+        return [(initial, actions[0]) for (_, initial), actions in zip(stop.targets, stop.actions)]
+
+    # every opening once, then the first that has a second row
+    assert checked(stop_check_balanced=True) == firsts + [again]
+    assert checked() == openings[:count]
+
+
 def test_reaching_the_threshold_stops_training(shell_dataset_dir, tiny_gemma3_dir, tmp_path):
     from transformers import AutoModelForImageTextToText
 
