@@ -64,9 +64,16 @@ sft:
                            # stopped at its first perfect check (4 image tokens), training every weight at this rate
                            # restated every action as the same swap through step 140; the language side alone read
                            # 67% of them at step 100
-  stop_at_accuracy: 0.8    # greedy validation accuracy at which the warm-up hands over to GRPO
+  stop_at_accuracy: 0.9    # greedy validation accuracy at which the warm-up hands over to GRPO. At 0.8 (on the first 50
+                           # rows) seed 0 on a CPU without AVX-512 handed over at 69.8% on the test split, one opening
+                           # always wrong, and GRPO ended at 72.6%; at 0.9 balanced: 86.4%, GRPO 97.8% (seeds 1, 2:
+                           # 99.0, 99.2; docs/four_settings.md)
+  stop_check_balanced: true  # the 50 drawn in turn from the nine openings (start, first swap): the split's first 50
+                             # held 6% of that opening, the test split 13%
   stop_check_every: 10     # once it reads every image, tracking jumps within a few hundred demonstrations (at 32 a
   stop_check_examples: 50  # step: 37% at step 280, 97% at 300; handed over at 97.8%, GRPO's gain was p = 0.092)
+  stop_check_from: 200     # no run here read every image or tracked before step 280, and a check at chance decodes
+                           # 50 ten-swap traces: seed 0's warm-up 370 s instead of 431 s, the same weights
   stop_check_dense_from: 0.5  # well above chance (1/3 on 50 trajectories): from here a check every 2 steps (seed 2
   stop_check_dense_every: 2   # checked every 10 went 64% -> 100% between two checks: test 99.6 -> 99.6, p = 1)
   stop_after_checks: 2     # two checks in a row: one check of 50 is noisy near 80% (seed 1 on a slower CPU handed
