@@ -113,9 +113,7 @@ def test_table_runs_every_setting_and_writes_its_outputs(table_run):
     checks = saved["targets"]["checks"]
     assert saved["targets"]["of"] == len(checks) and saved["targets"]["met"] == sum(c["met"] for c in checks)
     assert {c["setting"] for c in checks} == set(SETTINGS) | {"table", "shell-text seed 0", "shell-text seed 1"}
-    # the whole table's check sums the settings' recorded totals (bookkeeping; no duration is asserted)
-    table = next(c for c in checks if c["setting"] == "table")
-    assert table["value"] == pytest.approx(sum(saved[key]["seconds"]["total"] for key in SETTINGS))
+    # how the whole table's check sums the settings' totals is tested on fixed figures in test_pipeline_targets.py
     report = (out / "report.md").read_text()
     for text in ("**Shell Game, tiny models", "**Chess, tiny models", "92.2 ± 2.4", "97.1 ± 0.2", "Game start",
                  "McNemar", "Wilcoxon", "Transfer:", "shell-text over seeds", "![table](table.png)",
