@@ -53,6 +53,15 @@ perception:                # first, the benchmark's perception question: one swa
 
 sft:
   num_demonstrations: 6000
+  # half the trajectories with text swaps, half with swap images (whole trajectories, in batches of one modality
+  # taking turns), as the chess image recipe: the text ones teach tracking, the same on both, and the warm-up tracks
+  # images as soon as it reads them. Image-only, seed 2 read every image from step 400 and tracked at chance until
+  # step 890 (735 s); mixed: step 506 in 370 s (docs/four_settings.md)
+  modality: mixed
+  image_fraction: 0.5
+  mix_per: trajectory
+  modality_batches: true
+  stop_check_modality: image  # stop once it tracks the swaps of images, the trained modality
   # `Move 3: image 3: green shells are 1 and 2, so 1 swap 2 with ball 1 -> 2` per swap image: each step reads its
   # image (the two green shells) before the swap and the ball's move. At 16 image tokens an image action is 23
   # tokens and a step 11, so each step reads its image at another distance back: the warm-up learns to read the
@@ -66,8 +75,8 @@ sft:
                            # 67% of them at step 100
   stop_at_accuracy: 0.9    # greedy validation accuracy at which the warm-up hands over to GRPO. At 0.8 (on the first 50
                            # rows) seed 0 on a CPU without AVX-512 handed over at 69.8% on the test split, one opening
-                           # always wrong, and GRPO ended at 72.6%; at 0.9 balanced: 86.4%, GRPO 97.8% (seeds 1, 2:
-                           # 99.0, 99.2; docs/four_settings.md)
+                           # always wrong, and GRPO ended at 72.6%; at 0.9 balanced: seeds 0-2 84.0, 94.0, 98.0%,
+                           # GRPO 98.4, 97.8, 99.6% (docs/four_settings.md)
   stop_check_balanced: true  # the 50 drawn in turn from the nine openings (start, first swap): the split's first 50
                              # held 6% of that opening, the test split 13%
   stop_check_every: 10     # once it reads every image, tracking jumps within a few hundred demonstrations (at 32 a
@@ -102,8 +111,10 @@ grpo:
   dtype: float32
   attn_implementation: sdpa
   optim: adafactor
-  learning_rate: 1.0e-4    # with a 10-step warm-up and a cosine decay, as the text recipe (a constant 1e-4 broke a
-                           # text seed that had reached 100%: Adafactor's steps do not shrink as the groups come right)
+  learning_rate: 3.0e-5    # with a 10-step warm-up and a cosine decay, as the text recipe (a constant 1e-4 broke a
+                           # text seed that had reached 100%: Adafactor's steps do not shrink as the groups come right).
+                           # At the text recipe's 1e-4 GRPO broke the mixed warm-up's reading of the images at step 22
+                           # (seed 2: 98.0% -> 32.0%); at 3e-5 99.6% (docs/four_settings.md)
   lr_scheduler_type: cosine
   warmup_steps: 10
   per_device_train_batch_size: 24    # 3 prompts x 8 completions per step: from the same three warm-ups on the AMD
