@@ -100,7 +100,10 @@ grpo:
   dtype: float32
   attn_implementation: sdpa
   optim: adafactor
-  learning_rate: 5.0e-5
+  learning_rate: 2.0e-5    # at the chess text recipe's 5e-5 GRPO read the moves of the images worse: seed 0 on a CPU
+                           # without AVX-512 went 80.7% -> 70.1% of them, exact boards 36.2% -> 19.4%, and the signed
+                           # ranks came out against it; at 2e-5 from the same warm-up 81.8%, 36.8%, per square
+                           # 87.7% -> 91.2%, p = 0.0033 (docs/four_settings.md)
   lr_scheduler_type: constant
   warmup_steps: 0
   per_device_train_batch_size: 48  # 6 prompts x 8 completions a step for 60 steps, as the chess text recipe: from
