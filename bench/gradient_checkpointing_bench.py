@@ -1,11 +1,13 @@
-"""What TRL's default gradient checkpointing costs a CPU warm-up, side by side in one run.
+"""What TRL's default gradient checkpointing costs a CPU training stage, side by side in one run.
 
-Trains the same SFT stage (a stage config the demo pipeline wrote) for a few steps with checkpointing on and off,
+Trains the same SFT or GRPO stage (a stage config the demo pipeline wrote; GRPO without its cross-modal
+evaluations) for a few steps with checkpointing on and off,
 alternating rounds so that machine load drifts hit both alike, and prints the seconds per step, their ratio and
 the largest weight difference between the two results (0 where checkpointing changes nothing but the time).
 
     python bench/gradient_checkpointing_bench.py [--stage-config runs/demo_chess_image/stage_configs/sft.yaml
                                                   --steps 12 --rounds 2 --num-threads 2]
+    python bench/gradient_checkpointing_bench.py --stage-config runs/demo_chess_image/stage_configs/grpo.yaml --steps 6
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""A few steps of a pipeline-written SFT stage, for the benches that compare one training setting side by side."""
+"""A few steps of a pipeline-written SFT or GRPO stage, for the benches that compare one training setting side by
+side."""
 
 from __future__ import annotations
 
@@ -16,17 +17,27 @@ DEFAULT_STAGE = "runs/demo_chess_image/stage_configs/sft.yaml"
 DROPPED = ("stop_", "save_")  # no checks, no checkpoints: the training steps alone
 
 
+def is_grpo(stage: dict) -> bool:
+    return "num_generations" in stage
+
+
 def train_once(stage: dict, folder: str, steps: int, **settings) -> tuple[float, str]:
-    """(seconds per step, path of the weights) of `steps` steps of `stage` with `settings` overriding it."""
-    from sft_warmup.train import main
+    """(seconds per step, path of the weights) of `steps` steps of `stage` with `settings` overriding it. A GRPO
+    stage trains without its cross-modal evaluations."""
+    if is_grpo(stage):
+        from grpo.train import main
+    else:
+        from sft_warmup.train import main
 
     values = {k: v for k, v in stage.items() if not k.startswith(DROPPED)}
     values.update(output_dir=folder, max_steps=steps, logging_steps=steps, disable_tqdm=True, **settings)
+    if is_grpo(stage):
+        values.update(cross_modal_eval=False, save_strategy="no")
     path = folder + ".yaml"
     with open(path, "w") as handle:
         yaml.safe_dump(values, handle)
     if main(["--config", path]) != 0:
-        raise SystemExit(f"error: the warm-up in {folder} failed")
+        raise SystemExit(f"error: the training in {folder} failed")
     state = json.load(open(os.path.join(folder, "trainer_state.json")))
     runtime = next(entry["train_runtime"] for entry in state["log_history"] if "train_runtime" in entry)
     return runtime / steps, os.path.join(folder, "model.safetensors")

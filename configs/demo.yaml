@@ -81,6 +81,9 @@ grpo:
   mask_truncated_completions: false
   max_grad_norm: 1.0
   bf16: false
+  gradient_checkpointing: false  # as the warm-up: TRL turns it on; the same weights to the last bit, and a GRPO
+                                 # step 1.04x faster on chess text, 1.11x on move images
+                                 # (bench/gradient_checkpointing_bench.py)
   use_cpu: true
   logging_steps: 1
   report_to: []

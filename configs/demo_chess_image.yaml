@@ -124,6 +124,7 @@ grpo:
   mask_truncated_completions: false
   max_grad_norm: 1.0
   bf16: false
+  gradient_checkpointing: false  # as configs/demo.yaml: the same weights, faster on CPU
   use_cpu: true
   logging_steps: 1
   report_to: []

@@ -175,6 +175,8 @@ def train(script_args, training_args, model_args, prepared=None) -> str:
     load_resumed_weights(trainer, resume)
     trainer.train(resume_from_checkpoint=resume)
     save_final(trainer, training_args.output_dir)
+    if trainer.accelerator.is_main_process:  # the reward curve and run time, also when no checkpoint was written
+        trainer.state.save_to_json(os.path.join(training_args.output_dir, "trainer_state.json"))
     return training_args.output_dir
 
 

@@ -98,6 +98,9 @@ def test_training_log_carries_grpo_diagnostics(text_run):
     assert sorted(entry["step"] for entry in train_logs) == [1, 2]
     samples = [json.loads(line) for line in (out / "samples.jsonl").read_text().splitlines()]
     assert samples and {"step", "completion", "reward", "valid", "target"} <= set(samples[0])
+    final = json.loads((out / "trainer_state.json").read_text())  # beside the model, with the run's time
+    assert final["global_step"] == 2 and final["log_history"][:len(history)] == history
+    assert "train_runtime" in final["log_history"][-1]
 
 
 def test_run_info_records_config_and_dataset(text_run):

@@ -213,6 +213,25 @@ def test_repo_demo_config_is_valid():
     assert config["evaluation"]["limit"] == 500 and config["grpo"]["num_generations"] == 8
 
 
+@pytest.mark.parametrize("recipe", ["configs/demo.yaml", "configs/demo_shell_image.yaml",
+                                    "configs/demo_chess_text.yaml", "configs/demo_chess_image.yaml"])
+def test_every_training_stage_of_a_recipe_reaches_its_trainer_without_gradient_checkpointing(recipe, tmp_path):
+    # TRL's configs turn checkpointing on when a stage does not say otherwise: on CPU it costs time, changes nothing
+    from trl import GRPOConfig
+
+    from pipeline.config import load_config
+    from pipeline.stages import Paths, grpo_config, perception_config, sft_config
+
+    config = load_config(recipe)
+    config["output_dir"] = str(tmp_path / "run")
+    paths = Paths.of(config)
+    stages = [sft_config(config, paths), grpo_config(config, paths)]
+    if config.get("perception"):
+        stages.append(perception_config(config, paths))
+    assert all(stage["gradient_checkpointing"] is False for stage in stages)
+    assert GRPOConfig(output_dir=str(tmp_path), use_cpu=True, bf16=False).gradient_checkpointing is True
+
+
 def test_mcnemar_worked_cases():
     # 10 fixed, 2 broken: p = 2 * P(X <= 2 | n=12, 1/2) = 2 * (1 + 12 + 66) / 4096
     before = [False] * 10 + [True] * 2 + [True] * 5
