@@ -82,7 +82,7 @@ grpo:
   max_grad_norm: 1.0
   bf16: false
   gradient_checkpointing: false  # as the warm-up: TRL turns it on; the same weights to the last bit, and a GRPO
-                                 # step 1.04x faster on chess text, 1.11x on move images
+                                 # step 1.11x faster here, 1.04-1.11x in the other recipes
                                  # (bench/gradient_checkpointing_bench.py)
   use_cpu: true
   logging_steps: 1
