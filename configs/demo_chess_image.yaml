@@ -113,7 +113,9 @@ grpo:
                                    # (docs/four_settings.md)
   gradient_accumulation_steps: 1
   num_generations: 8
-  max_steps: 60
+  max_steps: 80             # at 60 seed 1 ended 0.03 points under its game start (90.83%, p = 0.0072); at 80 seeds 0-2
+                            # 91.6, 92.5, 91.4% per square over 90.88-90.91, p = 0.0028, 0.0063, 2.8e-08 (on a CPU
+                            # without AVX-512, docs/four_settings.md); GRPO about 100 s longer
   beta: 0.0
   loss_type: dapo
   scale_rewards: group
