@@ -106,7 +106,7 @@ grpo:
                            # 87.7% -> 91.2%, p = 0.0033 (docs/four_settings.md)
   lr_scheduler_type: constant
   warmup_steps: 0
-  per_device_train_batch_size: 48  # 6 prompts x 8 completions a step for 60 steps, as the chess text recipe: from
+  per_device_train_batch_size: 48  # 6 prompts x 8 completions a step, as the chess text recipe (60 steps): from
                                    # the seed-0 warm-up of shuffled batches on a slower CPU, 92.5% per square
                                    # (p = 0.0004) where 40 steps of 8 ended at 90.2% (p = 0.093), under the game
                                    # start; from the seed-1 and seed-2 warm-ups neither reaches p < 0.01

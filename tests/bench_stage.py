@@ -1,5 +1,7 @@
 """A toy-size SFT stage config for the benches that train a few steps of a pipeline-written one (bench/sft_steps.py)."""
 
+import sys
+
 import yaml
 
 TINY_SHELL_TEXT = "configs/sft_shell_text_tiny.yaml"
@@ -15,3 +17,9 @@ def write_stage(folder, model, dataset, **settings) -> str:
     path = folder / "sft.yaml"
     path.write_text(yaml.safe_dump(stage))
     return str(path)
+
+
+def run_bench(bench, monkeypatch, *args) -> int:
+    """The exit status of `bench.main()` (a bench module) run with `args` on its command line."""
+    monkeypatch.setattr(sys, "argv", [bench.__name__.rsplit(".", 1)[-1] + ".py", *args])
+    return bench.main()

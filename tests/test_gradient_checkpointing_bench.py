@@ -2,22 +2,16 @@
 what checkpointing changes in the weights."""
 
 import importlib
-import sys
 
 import pytest
 import yaml
 
-from tests.bench_stage import write_stage
+from tests.bench_stage import run_bench, write_stage
 
 
 @pytest.fixture(scope="module")
 def bench():
     return importlib.import_module("bench.gradient_checkpointing_bench")
-
-
-def _main(bench, monkeypatch, *args):
-    monkeypatch.setattr(sys, "argv", ["gradient_checkpointing_bench.py", *args])
-    return bench.main()
 
 
 def _grpo_stage(folder, model, dataset) -> str:
@@ -43,14 +37,14 @@ def _report(out: str) -> tuple[list[str], float]:
 
 def test_a_missing_stage_is_refused_in_one_line(bench, monkeypatch, tmp_path):
     with pytest.raises(SystemExit, match=r"^error: .* not found: run the recipe's pipeline first"):
-        _main(bench, monkeypatch, "--stage-config", str(tmp_path / "grpo.yaml"))
+        run_bench(bench, monkeypatch, "--stage-config", str(tmp_path / "grpo.yaml"))
 
 
 @pytest.mark.slow
 def test_sft_weights_do_not_depend_on_checkpointing(bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir,
                                                    tmp_path):
     path = write_stage(tmp_path, tiny_gemma3_dir, shell_dataset_dir, modality="text")
-    assert _main(bench, monkeypatch, "--stage-config", path, "--steps", "2", "--rounds", "1",
+    assert run_bench(bench, monkeypatch, "--stage-config", path, "--steps", "2", "--rounds", "1",
                  "--num-threads", "1") == 0
     lines, difference = _report(capsys.readouterr().out)
     assert [line.split(":")[0] for line in lines] == ["gradient checkpointing on ", "gradient checkpointing off"]
@@ -61,7 +55,7 @@ def test_sft_weights_do_not_depend_on_checkpointing(bench, monkeypatch, capsys, 
 def test_a_grpo_stage_trains_without_its_evaluations_and_checkpointing_changes_no_weight(
         bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir, tmp_path):
     path = _grpo_stage(tmp_path, tiny_gemma3_dir, shell_dataset_dir)
-    assert _main(bench, monkeypatch, "--stage-config", path, "--steps", "1", "--rounds", "1",
+    assert run_bench(bench, monkeypatch, "--stage-config", path, "--steps", "1", "--rounds", "1",
                  "--num-threads", "1") == 0
     lines, difference = _report(capsys.readouterr().out)
     assert len(lines) == 2

@@ -2,12 +2,11 @@
 
 import importlib
 import shutil
-import sys
 
 import pytest
 import yaml
 
-from tests.bench_stage import write_stage
+from tests.bench_stage import run_bench, write_stage
 
 
 @pytest.fixture(scope="module")
@@ -15,22 +14,17 @@ def bench():
     return importlib.import_module("bench.model_size_bench")
 
 
-def _main(bench, monkeypatch, *args):
-    monkeypatch.setattr(sys, "argv", ["model_size_bench.py", *args])
-    return bench.main()
-
-
 def test_a_missing_or_non_tiny_stage_or_an_unknown_size_is_refused_in_one_line(bench, monkeypatch, tmp_path,
                                                                                 capsys):
     with pytest.raises(SystemExit, match=r"^error: .* not found: run the recipe's pipeline first"):
-        _main(bench, monkeypatch, "--stage-config", str(tmp_path / "sft.yaml"))
+        run_bench(bench, monkeypatch, "--stage-config", str(tmp_path / "sft.yaml"))
     path = tmp_path / "sft.yaml"
     path.write_text(yaml.safe_dump({"domain": "chess", "modality": "text",
                                     "model_name_or_path": str(tmp_path / "model")}))
     with pytest.raises(SystemExit, match=r"^error: .*model holds no tiny model"):
-        _main(bench, monkeypatch, "--stage-config", str(path))
+        run_bench(bench, monkeypatch, "--stage-config", str(path))
     with pytest.raises(SystemExit):
-        _main(bench, monkeypatch, "--stage-config", str(path), "--sizes", "huge")
+        run_bench(bench, monkeypatch, "--stage-config", str(path), "--sizes", "huge")
     assert "invalid choice: 'huge'" in capsys.readouterr().err
 
 
@@ -39,7 +33,7 @@ def test_it_prints_each_size_and_its_speed_up(bench, monkeypatch, capsys, tiny_g
                                               tmp_path):
     shutil.copytree(tiny_gemma3_dir, tmp_path / "model")
     path = write_stage(tmp_path, tmp_path / "model", shell_dataset_dir, modality="text")
-    assert _main(bench, monkeypatch, "--stage-config", path, "--sizes", "test", "demo-narrow", "--steps", "2",
+    assert run_bench(bench, monkeypatch, "--stage-config", path, "--sizes", "test", "demo-narrow", "--steps", "2",
                  "--rounds", "1", "--num-threads", "1") == 0
     out = capsys.readouterr().out
     assert ": 2 steps x 1 rounds, 1 threads" in out

@@ -10,6 +10,7 @@ from pipeline.config import ConfigError, validate
 from pipeline.demo import main, run
 from pipeline.stats import (
     board_transitions, mcnemar_exact, paired_mean_test, paired_outcomes, paired_scores, paired_wilcoxon)
+from pipeline.table import DEFAULT_CONFIGS
 
 
 def tiny_config(out_dir, model_dir) -> dict:
@@ -213,8 +214,7 @@ def test_repo_demo_config_is_valid():
     assert config["evaluation"]["limit"] == 500 and config["grpo"]["num_generations"] == 8
 
 
-@pytest.mark.parametrize("recipe", ["configs/demo.yaml", "configs/demo_shell_image.yaml",
-                                    "configs/demo_chess_text.yaml", "configs/demo_chess_image.yaml"])
+@pytest.mark.parametrize("recipe", DEFAULT_CONFIGS)
 def test_every_training_stage_of_a_recipe_reaches_its_trainer_without_gradient_checkpointing(recipe, tmp_path):
     # TRL's configs turn checkpointing on when a stage does not say otherwise: on CPU it costs time, changes nothing
     from trl import GRPOConfig
