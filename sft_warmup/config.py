@@ -31,6 +31,9 @@ class ScriptArguments(TrainingScriptArguments):
         "help": "with mix_per trajectory: each batch all text or all image trajectories, the two kinds of batch "
                 "spread evenly through training, so that text trajectories are not padded to image length "
                 "(sft_warmup.modality_batches; needs max_steps, not with a length-grouped sampler)"})
+    text_first_batches: int = field(default=0, metadata={
+        "help": "with modality_batches: this many optimizer steps of text batches before the two modalities take "
+                "turns"})
     targets: str = field(default="demonstrations", metadata={
         "help": "demonstrations (synthetic step-by-step answers) or self_text (cross-modal self-distillation: the "
                 "starting model's own greedy answers to the text prompts of the same trajectories, kept where "
@@ -99,6 +102,10 @@ class ScriptArguments(TrainingScriptArguments):
         if self.modality_batches and (self.modality != "mixed" or self.mix_per != "trajectory"):
             raise UsageError("modality_batches needs modality mixed with mix_per trajectory (whole trajectories "
                              "of one modality)")
+        if self.text_first_batches and not self.modality_batches:
+            raise UsageError("text_first_batches orders modality batches: set modality_batches: true")
+        if self.text_first_batches < 0:
+            raise UsageError(f"text_first_batches must be at least 0, got {self.text_first_batches}")
         if self.targets not in TARGETS:
             raise UsageError(f"targets must be one of {', '.join(TARGETS)}, got {self.targets!r}")
         if self.targets == "self_text" and self.task != "tracking":

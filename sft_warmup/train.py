@@ -105,13 +105,15 @@ def own_answers(script_args, training_args, model_args, model, processor, datase
                             progress=not training_args.disable_tqdm)
 
 
-def in_modality_batches(dataset, training_args):
+def in_modality_batches(dataset, training_args, script_args):
     """The dataset in sft_warmup.modality_batches' order for every batch of the run, read in that order."""
     from sft_warmup.modality_batches import by_modality
 
     batches = training_args.max_steps * training_args.gradient_accumulation_steps * training_args.world_size
     try:
-        ordered = by_modality(dataset, training_args.per_device_train_batch_size, batches, training_args.seed)
+        ordered = by_modality(dataset, training_args.per_device_train_batch_size, batches, training_args.seed,
+                              script_args.text_first_batches * training_args.gradient_accumulation_steps
+                              * training_args.world_size)
     except ValueError as error:
         raise UsageError(one_line(error)) from None
     training_args.train_sampling_strategy = "sequential"
@@ -148,7 +150,7 @@ def build_trainer(script_args, training_args, model_args, dataset_path: str | No
     if grouped:
         dataset = with_lengths(dataset, processor, training_args.length_column_name)
     if script_args.modality_batches:
-        dataset = in_modality_batches(dataset, training_args)
+        dataset = in_modality_batches(dataset, training_args, script_args)
     if script_args.trainable != "all":
         from models.trainable import set_trainable
 

@@ -38,6 +38,24 @@ def test_batch_kinds_follow_the_image_share_and_later_rounds_reshuffle():
     assert image_batches[0] != image_batches[2]  # the image examples were used up and drawn again in a new order
 
 
+def test_text_first_batches_lead_then_the_turns_begin():
+    is_image = [i % 2 == 0 for i in range(80)]
+    order = batch_order(is_image, batch_size=5, batches=10, seed=0, text_first=3)
+    kinds = _kinds(order, is_image, 5)
+    assert kinds[:3] == [False] * 3
+    assert all(kinds[k] != kinds[k + 1] for k in range(3, 9))  # then one to one, as without a lead
+    assert sum(kinds) == 3  # seven batches after the lead, taking turns from a text one
+    assert batch_order(is_image, batch_size=5, batches=10, seed=0, text_first=0) == \
+        batch_order(is_image, batch_size=5, batches=10, seed=0)
+
+
+@pytest.mark.parametrize("text_first", [-1, 10])
+def test_a_text_lead_outside_the_run_is_an_error(text_first):
+    with pytest.raises(ValueError, match=f"text_first_batches must be at least 0 and under the run's 10 batches, "
+                                         f"got {text_first}"):
+        batch_order([True, False] * 20, batch_size=4, batches=10, seed=0, text_first=text_first)
+
+
 def test_too_few_examples_of_a_modality_is_an_error():
     with pytest.raises(ValueError, match="at least one batch \\(4\\) of image examples, got 3"):
         batch_order([True] * 3 + [False] * 20, batch_size=4, batches=2, seed=0)
@@ -63,15 +81,33 @@ def test_the_trainer_reads_one_modality_a_batch_for_every_step(tiny_gemma3_dir, 
     assert sum(shows_images) == 3 and shows_images[0] != shows_images[1]
 
 
+def test_the_trainer_reads_the_text_lead_first(tiny_gemma3_dir, shell_dataset_dir, tmp_path):
+    trainer, _, _ = prepare(*parse_args(_argv(tiny_gemma3_dir, shell_dataset_dir, tmp_path / "out",
+                                              "--max_steps", "6", "--modality_batches", "true",
+                                              "--text_first_batches", "2")))
+    image_token = trainer.processing_class.tokenizer.image_token_id
+    shows_images = [bool((batch["input_ids"] == image_token).any()) for batch in trainer.get_train_dataloader()]
+    assert shows_images[:2] == [False, False] and sum(shows_images) == 2
+
+
 @pytest.mark.parametrize("extra, message", [
     (["--max_steps", "-1"], "set max_steps"),
     (["--max_steps", "4", "--train_sampling_strategy", "group_by_length", "--remove_unused_columns", "false"],
      "leave train_sampling_strategy unset"),
     (["--max_steps", "4", "--mix_per", "action"], "mix_per trajectory"),
+    (["--max_steps", "4", "--text_first_batches", "4"], "under the run's 4 batches, got 4"),
 ])
 def test_modality_batches_misconfigured_is_one_error_line(tiny_gemma3_dir, shell_dataset_dir, tmp_path, capsys,
                                                            extra, message):
     code = main(_argv(tiny_gemma3_dir, shell_dataset_dir, tmp_path / "out", "--modality_batches", "true", *extra))
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
     assert code == 2 and len(err) == 1 and message in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_text_lead_without_modality_batches_is_one_error_line(tiny_gemma3_dir, shell_dataset_dir, tmp_path, capsys):
+    code = main(_argv(tiny_gemma3_dir, shell_dataset_dir, tmp_path / "out", "--max_steps", "4",
+                      "--text_first_batches", "2"))
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
+    assert code == 2 and len(err) == 1 and "set modality_batches: true" in err[0]
     assert not (tmp_path / "out").exists()
