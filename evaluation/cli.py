@@ -120,10 +120,12 @@ def build_config(args: argparse.Namespace) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from common.allocator import keep_freed_memory
     from evaluation import runner
     from evaluation.represent import RepresentError
     from evaluation.responses import ResponseFileError
 
+    keep_freed_memory()
     try:
         args = build_parser().parse_args(argv)
         if args.command == "run":

@@ -117,9 +117,11 @@ def run(config: dict, force: bool = False, log=None) -> dict:
     import torch
     from tqdm.auto import tqdm
 
+    from common.allocator import keep_freed_memory
     from common.machine import machine_description
     from pipeline.report import write_report
 
+    keep_freed_memory()
     log = log or tqdm.write  # keeps the stage messages off the progress bars
     torch.set_num_threads(config["num_threads"])
     machine = {"start": machine_description(config["num_threads"])}

@@ -324,8 +324,10 @@ def run(config: dict, transfer: dict, root: Path, force: bool = False, log=None)
 
 
 def main(argv: list[str] | None = None) -> int:
+    from common.allocator import keep_freed_memory
     from data_gen.errors import DataGenError
 
+    keep_freed_memory()
     try:
         args = build_parser().parse_args(argv)
         config, transfer, root = load(args.config, args.output_dir, args.num_threads)
