@@ -118,10 +118,14 @@ def seeds_section(seeds: dict) -> list[str]:
         acc = entry["accuracy"]
         lines.append(f"| {seed} | {100 * acc['base']:.1f} | {100 * acc['sft']:.1f} | {100 * acc['grpo']:.1f} | "
                      f"{_p(entry['grpo_vs_sft_p'])} | {entry['seconds'].get('total', 0):.0f} |")
+    count = spread["grpo"]["count"]
+    if count == 1:  # one seed has no spread: its row is the whole story
+        return lines + ["", 'Text accuracy (%) on the test split, 1 seed; `make table SEEDS="0 1 2"` gives the '
+                        "mean and spread over seeds.", ""]
     cells = [f"{100 * spread[s]['mean']:.1f} ± {100 * spread[s]['std']:.1f} (min {100 * spread[s]['min']:.1f})"
              for s in STAGES]
     lines += [f"| mean ± sd | {' | '.join(cells)} | | |", "",
-              f"Text accuracy (%) on the test split, {spread['grpo']['count']} seeds; sd is the sample standard "
+              f"Text accuracy (%) on the test split, {count} seeds; sd is the sample standard "
               "deviation over seeds.", ""]
     return lines
 

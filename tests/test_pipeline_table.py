@@ -138,6 +138,20 @@ def test_seed_spread():
     assert seed_spread(entries[:1])["sft"]["std"] == 0.0
 
 
+def test_the_seed_section_gives_a_spread_only_over_several_seeds():
+    from pipeline.table_report import seeds_section
+
+    entries = [{"accuracy": {"base": 0.0, "sft": s, "grpo": g}, "grpo_vs_sft_p": 0.001, "seconds": {"total": 9.0}}
+               for s, g in ((0.8, 0.9), (0.6, 1.0))]
+    one = "\n".join(seeds_section({"setting": "shell-text", "runs": {"0": entries[0]},
+                                   "spread": seed_spread(entries[:1])}))
+    two = "\n".join(seeds_section({"setting": "shell-text", "runs": dict(zip("01", entries)),
+                                   "spread": seed_spread(entries)}))
+    assert "mean ± sd" not in one and "1 seed;" in one and "| 0 | 0.0 | 80.0 | 90.0 |" in one
+    assert "| mean ± sd | 0.0 ± 0.0 (min 0.0) | 70.0 ± 14.1 (min 60.0) | 95.0 ± 7.1 (min 90.0) |" in two
+    assert "2 seeds; sd is the sample standard deviation" in two
+
+
 def test_table_cli_checks_every_recipe_first(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump({**load_config(DEFAULT_CONFIGS[0]), "domain": "minecraft"}))
