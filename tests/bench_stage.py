@@ -2,6 +2,7 @@
 
 import sys
 
+import pytest
 import yaml
 
 TINY_SHELL_TEXT = "configs/sft_shell_text_tiny.yaml"
@@ -23,3 +24,16 @@ def run_bench(bench, monkeypatch, *args) -> int:
     """The exit status of `bench.main()` (a bench module) run with `args` on its command line."""
     monkeypatch.setattr(sys, "argv", [bench.__name__.rsplit(".", 1)[-1] + ".py", *args])
     return bench.main()
+
+
+def one_round(bench, monkeypatch, capsys, stage_config: str, steps: int) -> str:
+    """What `bench` prints after one round of `steps` steps of `stage_config` at one thread; the run must succeed."""
+    assert run_bench(bench, monkeypatch, "--stage-config", stage_config, "--steps", str(steps), "--rounds", "1",
+                     "--num-threads", "1") == 0
+    return capsys.readouterr().out
+
+
+def assert_refuses_a_missing_stage(bench, monkeypatch, stage_config: str) -> None:
+    """`bench` given a stage config that is not there stops with one `error:` line that says what to run first."""
+    with pytest.raises(SystemExit, match=r"^error: .* not found: run the recipe's pipeline first"):
+        run_bench(bench, monkeypatch, "--stage-config", stage_config)

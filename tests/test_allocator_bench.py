@@ -5,7 +5,7 @@ import importlib
 
 import pytest
 
-from tests.bench_stage import run_bench, write_stage
+from tests.bench_stage import assert_refuses_a_missing_stage, one_round, run_bench, write_stage
 
 
 @pytest.fixture(scope="module")
@@ -14,17 +14,14 @@ def bench():
 
 
 def test_a_missing_stage_is_refused_in_one_line(bench, monkeypatch, tmp_path):
-    with pytest.raises(SystemExit, match=r"^error: .* not found: run the recipe's pipeline first"):
-        run_bench(bench, monkeypatch, "--stage-config", str(tmp_path / "sft.yaml"))
+    assert_refuses_a_missing_stage(bench, monkeypatch, str(tmp_path / "sft.yaml"))
 
 
 @pytest.mark.slow
 def test_both_settings_train_the_same_weights(bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir,
                                                tmp_path):
     path = write_stage(tmp_path, tiny_gemma3_dir, shell_dataset_dir, modality="text")
-    assert run_bench(bench, monkeypatch, "--stage-config", path, "--steps", "2", "--rounds", "1",
-                     "--num-threads", "1") == 0
-    out = capsys.readouterr().out
+    out = one_round(bench, monkeypatch, capsys, path, steps=2)
     lines = [line for line in out.splitlines() if "minor page faults a step" in line]
     assert [line.split(":")[0].strip() for line in lines] == ["glibc defaults", "freed memory kept"]
     assert float(out.rsplit("largest weight difference after 2 steps: ", 1)[1]) == 0.0

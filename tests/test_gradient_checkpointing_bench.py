@@ -6,7 +6,7 @@ import importlib
 import pytest
 import yaml
 
-from tests.bench_stage import run_bench, write_stage
+from tests.bench_stage import assert_refuses_a_missing_stage, one_round, write_stage
 
 
 @pytest.fixture(scope="module")
@@ -36,17 +36,14 @@ def _report(out: str) -> tuple[list[str], float]:
 
 
 def test_a_missing_stage_is_refused_in_one_line(bench, monkeypatch, tmp_path):
-    with pytest.raises(SystemExit, match=r"^error: .* not found: run the recipe's pipeline first"):
-        run_bench(bench, monkeypatch, "--stage-config", str(tmp_path / "grpo.yaml"))
+    assert_refuses_a_missing_stage(bench, monkeypatch, str(tmp_path / "grpo.yaml"))
 
 
 @pytest.mark.slow
 def test_sft_weights_do_not_depend_on_checkpointing(bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir,
                                                    tmp_path):
     path = write_stage(tmp_path, tiny_gemma3_dir, shell_dataset_dir, modality="text")
-    assert run_bench(bench, monkeypatch, "--stage-config", path, "--steps", "2", "--rounds", "1",
-                 "--num-threads", "1") == 0
-    lines, difference = _report(capsys.readouterr().out)
+    lines, difference = _report(one_round(bench, monkeypatch, capsys, path, steps=2))
     assert [line.split(":")[0] for line in lines] == ["gradient checkpointing on ", "gradient checkpointing off"]
     assert difference == 0.0
 
@@ -55,9 +52,7 @@ def test_sft_weights_do_not_depend_on_checkpointing(bench, monkeypatch, capsys, 
 def test_a_grpo_stage_trains_without_its_evaluations_and_checkpointing_changes_no_weight(
         bench, monkeypatch, capsys, tiny_gemma3_dir, shell_dataset_dir, tmp_path):
     path = _grpo_stage(tmp_path, tiny_gemma3_dir, shell_dataset_dir)
-    assert run_bench(bench, monkeypatch, "--stage-config", path, "--steps", "1", "--rounds", "1",
-                 "--num-threads", "1") == 0
-    lines, difference = _report(capsys.readouterr().out)
+    lines, difference = _report(one_round(bench, monkeypatch, capsys, path, steps=1))
     assert len(lines) == 2
     assert difference == 0.0
     assert not (tmp_path / "grpo").exists()  # the bench trains in its own scratch folders
