@@ -104,8 +104,6 @@ class ScriptArguments(TrainingScriptArguments):
                              "of one modality)")
         if self.text_first_batches and not self.modality_batches:
             raise UsageError("text_first_batches orders modality batches: set modality_batches: true")
-        if self.text_first_batches < 0:
-            raise UsageError(f"text_first_batches must be at least 0, got {self.text_first_batches}")
         if self.targets not in TARGETS:
             raise UsageError(f"targets must be one of {', '.join(TARGETS)}, got {self.targets!r}")
         if self.targets == "self_text" and self.task != "tracking":

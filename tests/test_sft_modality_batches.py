@@ -96,6 +96,7 @@ def test_the_trainer_reads_the_text_lead_first(tiny_gemma3_dir, shell_dataset_di
      "leave train_sampling_strategy unset"),
     (["--max_steps", "4", "--mix_per", "action"], "mix_per trajectory"),
     (["--max_steps", "4", "--text_first_batches", "4"], "under the run's 4 batches, got 4"),
+    (["--max_steps", "4", "--text_first_batches", "-1"], "at least 0 and under the run's 4 batches, got -1"),
 ])
 def test_modality_batches_misconfigured_is_one_error_line(tiny_gemma3_dir, shell_dataset_dir, tmp_path, capsys,
                                                            extra, message):
